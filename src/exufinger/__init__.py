@@ -1,0 +1,29 @@
+"""exufinger: the Kamper, Hornby & Rymer (2002) index-finger model in Exudyn, with FDS/FDP tendons.
+
+Data flow: :mod:`params` (frozen dataclasses, packaged TOML defaults) -> :mod:`model` (the Exudyn build)
+-> :mod:`simulate` (scenarios of :mod:`scenarios`) -> :class:`Result` (time plus named arrays).
+"""
+
+from .model import FingerModel, SimulationError, Stepper, build_model
+from .params import (
+    JOINTS,
+    TENDONS,
+    ParameterError,
+    Params,
+    default_params,
+    load_params,
+    to_dict,
+    validate,
+    with_overrides,
+)
+from .result import SIGNAL_UNITS, Result
+from .scenarios import UnknownScenario
+from .simulate import run_params, scenario_params, simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "FingerModel", "SimulationError", "Stepper", "build_model", "JOINTS", "TENDONS", "ParameterError",
+    "Params", "default_params", "load_params", "to_dict", "validate", "with_overrides", "SIGNAL_UNITS",
+    "Result", "UnknownScenario", "run_params", "scenario_params", "simulate", "__version__",
+]

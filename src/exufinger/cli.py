@@ -1,0 +1,221 @@
+"""Command line: ``exufinger SUBCOMMAND``; each subcommand maps onto one library function.
+
+Errors in the input (bad parameters, unknown scenario or key, unreadable files) print one line to
+stderr and exit 2; a simulation that cannot continue exits 3. No tracebacks for either.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+from . import scenarios
+from .params import ParameterError, Params, default_params, load_params, parse_overrides, to_dict
+
+EXIT_INPUT = 2
+EXIT_SIMULATION = 3
+
+COMMAND_MODULES = [
+    "exufinger.reproduce",
+    "exufinger.fmu_tools",
+    "exufinger.moment_arms",
+    "exufinger.visual",
+    "exufinger.sweep",
+]
+"""Modules that add subcommands: each defines ``add_commands(subparsers, common)``. A module that is not
+part of this installation is skipped."""
+
+
+class CliError(Exception):
+    """A one-line error for the user; ``code`` is the exit status."""
+
+    def __init__(self, message: str, code: int = EXIT_INPUT):
+        super().__init__(message)
+        self.code = code
+
+
+def common_parent() -> argparse.ArgumentParser:
+    """Options shared by every command that builds a model."""
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one parameter, dotted key and TOML value, e.g. --set tendon.FDS.speed=0.03 "
+                        "(m/s), --set passive.enabled=false, --set initial.MCP_deg=20. Units are SI except "
+                        "keys ending in _deg. Repeatable; see `exufinger params --json` for every key.")
+    p.add_argument("--params", metavar="FILE", default=None,
+                   help="start from this complete parameter file (TOML or JSON as written by "
+                        "`exufinger params`) instead of the packaged paper defaults")
+    return p
+
+
+def base_params(args: argparse.Namespace) -> Params:
+    return load_params(args.params) if getattr(args, "params", None) else default_params()
+
+
+def overrides_of(args: argparse.Namespace) -> dict[str, Any]:
+    return parse_overrides(getattr(args, "overrides", []) or [])
+
+
+def print_json(obj: Any) -> None:
+    json.dump(obj, sys.stdout, indent=2)
+    sys.stdout.write("\n")
+
+
+# ----------------------------------------------------------------------------------------------
+# core commands
+
+def cmd_list(args: argparse.Namespace) -> int:
+    items = [{"name": s.name, "description": s.description, "paper": s.paper} for s in scenarios.all_scenarios()]
+    if args.json:
+        print_json(items)
+    else:
+        width = max(len(s["name"]) for s in items)
+        for s in items:
+            print(f"{s['name']:<{width}}  {s['description']}")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .simulate import scenario_params, run_params
+
+    params = scenario_params(args.scenario, base_params(args), overrides_of(args))
+    if args.out:
+        _check_writable(Path(args.out))
+    from .model import SimulationError
+
+    try:
+        result = run_params(params, args.scenario)
+    except SimulationError as exc:
+        if args.out and exc.partial is not None:
+            exc.partial.to_csv(Path(args.out) / f"{args.scenario}.partial.csv")
+        raise
+    if args.out:
+        out = Path(args.out)
+        result.to_csv(out / f"{args.scenario}.csv")
+        result.to_json(out / f"{args.scenario}.json")
+    summary = result.summary()
+    if args.json:
+        print_json(summary)
+    else:
+        ch, fin = summary["change_deg"], summary["final_deg"]
+        print(f"{args.scenario}: stopped at t = {summary['t_stop']:.3f} s ({summary['stop_reason']})")
+        for j in ("MCP", "PIP", "DIP"):
+            print(f"  {j}: {fin[j]:7.2f} deg (change {ch[j]:+7.2f} deg)")
+        print("  max tension: " + ", ".join(f"{k} {v:.3f} N" for k, v in summary["max_tension_N"].items()))
+        if args.out:
+            print(f"  wrote {Path(args.out) / (args.scenario + '.csv')} and .json")
+    return 0
+
+
+def resolved_export(params: Params) -> dict[str, Any]:
+    """Every number the model uses, with each tendon's ordered path (schema: docs/PARAMS.md)."""
+    from .routing import path_to_dict, tendon_path
+
+    return {
+        "schema": "exufinger-params/1",
+        "frames": ("segment frames: origin at the proximal joint centre, x along the bone to the tip, y dorsal; "
+                   "the metacarpal frame is the world frame with origin at the MCP centre; flexion is a "
+                   "rotation about -z; SI units except keys ending in _deg"),
+        "params": to_dict(params),
+        "tendon_paths": {t: [path_to_dict(el) for el in tendon_path(params, t)] for t in ("FDS", "FDP")},
+    }
+
+
+def cmd_params(args: argparse.Namespace) -> int:
+    from .simulate import scenario_params
+    from .params import to_toml, with_overrides
+
+    if args.scenario:
+        params = scenario_params(args.scenario, base_params(args), overrides_of(args))
+    else:
+        params = with_overrides(base_params(args), overrides_of(args))
+    if args.toml:
+        sys.stdout.write(to_toml(params))
+    else:
+        print_json(resolved_export(params))
+    return 0
+
+
+def _check_writable(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".exufinger-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise CliError(f"output directory {out}: not writable ({exc.strerror or exc})") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="exufinger",
+        description="Index-finger model of Kamper, Hornby & Rymer (2002) in Exudyn: FDS and FDP ropes shortened "
+                    "at constant speed (FDS 3.4 cm/s, FDP 20%% faster, 0.3 mm slack), passive joint torques "
+                    "of the paper's eq. (1)/Table 2. Angles are reported in degrees of flexion.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    common = common_parent()
+
+    p = sub.add_parser("list", help="list the scenarios (one per experiment of the paper)")
+    p.add_argument("--json", action="store_true", help="print a JSON list")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("run", parents=[common], help="simulate one scenario",
+                       description="Simulate a scenario until a joint reaches the stop angle (default 80 deg) "
+                                   "or the time limit (default 2 s).")
+    p.add_argument("scenario", help="scenario name (see `exufinger list`)")
+    p.add_argument("--out", metavar="DIR", help="write DIR/SCENARIO.csv (time [s] first, units in the header) "
+                                                "and DIR/SCENARIO.json (the summary)")
+    p.add_argument("--json", action="store_true",
+                   help="print the summary as JSON: scenario, t_stop [s], stop_reason, initial_deg, final_deg, "
+                        "change_deg, max_tension_N")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("params", parents=[common], help="print the resolved parameters (JSON by default)",
+                       description="Print every number the model uses, including each tendon's ordered path, "
+                                   "as JSON (default) or TOML.")
+    p.add_argument("scenario", nargs="?", help="apply this scenario's overrides first")
+    fmt = p.add_mutually_exclusive_group()
+    fmt.add_argument("--json", action="store_true", help="JSON with tendon paths (the default)")
+    fmt.add_argument("--toml", action="store_true", help="TOML loadable with --params")
+    p.set_defaults(func=cmd_params)
+
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:
+                continue
+            raise
+        module.add_commands(sub, common)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from .model import SimulationError
+
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except ParameterError as exc:
+        print(f"exufinger: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except scenarios.UnknownScenario as exc:
+        print(f"exufinger: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except CliError as exc:
+        print(f"exufinger: error: {exc}", file=sys.stderr)
+        return exc.code
+    except SimulationError as exc:
+        print(f"exufinger: simulation error: {exc}", file=sys.stderr)
+        return EXIT_SIMULATION
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,374 @@
+"""Model build: the only module that creates Exudyn items.
+
+:func:`build_model` turns a :class:`~exufinger.params.Params` into a :class:`FingerModel`: an Exudyn
+``SystemContainer``/``mbs`` with the planar chain, the passive-torque connectors and one
+``ObjectConnectorReevingSystemSprings`` per tendon. :class:`Stepper` advances it chunk by chunk with
+one persistent implicit solver; the scenario runner and the FMU's co-simulation class both use it.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass, field
+
+import exudyn as exu
+import numpy as np
+from exudyn.itemInterface import (
+    CoordinateConstraint,
+    LoadCoordinate,
+    MarkerBodyRigid,
+    MarkerNodeCoordinate,
+    NodeGenericODE2,
+    NodePointGround,
+    NodeRigidBody2D,
+    ObjectConnectorReevingSystemSprings,
+    ObjectConnectorTorsionalSpringDamper,
+    ObjectGround,
+    ObjectMass1D,
+    ObjectRigidBody2D,
+    RevoluteJoint2D,
+    VObjectConnectorReevingSystemSprings,
+    VObjectConnectorTorsionalSpringDamper,
+    VObjectMass1D,
+    VObjectRigidBody2D,
+)
+
+from . import passive as passive_torque
+from .params import JOINTS, SEGMENTS, TENDONS, Params, validate
+from .routing import PathElement, path_problems, segment_poses, tendon_path, to_world
+
+ROPE_COORDINATE_MASS = 1e-3
+"""Mass [kg] of each rope's drive coordinate (held by a constraint in length drive; in force drive it is
+the small inertia the commanded force accelerates)."""
+
+
+class SimulationError(RuntimeError):
+    """The simulation could not continue. ``time`` [s], ``where`` (joint/tendon) and ``partial`` (a Result)
+    say what happened; ``partial`` may be None."""
+
+    def __init__(self, message: str, time: float | None = None, where: str | None = None, partial=None):
+        super().__init__(message)
+        self.time = time
+        self.where = where
+        self.partial = partial
+
+
+@dataclass
+class Drive:
+    """Shortening of each tendon's proximal end, s(t) = s0 + v*(t - t0) [m], or commanded tension [N]."""
+
+    mode: str = "length"
+    s0: dict[str, float] = field(default_factory=lambda: {t: 0.0 for t in TENDONS})
+    v: dict[str, float] = field(default_factory=lambda: {t: 0.0 for t in TENDONS})
+    t0: float = 0.0
+    force: dict[str, float] = field(default_factory=lambda: {t: 0.0 for t in TENDONS})
+
+    def shortening(self, tendon: str, t: float) -> float:
+        return self.s0[tendon] + self.v[tendon] * (t - self.t0)
+
+    def shortening_rate(self, tendon: str, t: float) -> float:
+        return self.v[tendon]
+
+
+@dataclass
+class FingerModel:
+    """An assembled Exudyn finger. ``mbs`` is open for additions before :meth:`Stepper` starts.
+
+    Item numbers: ``nodes``/``bodies`` per phalanx name, ``springs`` (passive-torque connectors) and
+    ``joints`` per joint name, ``ropes`` (reeving systems), ``rope_nodes`` (drive coordinates),
+    ``rope_constraints`` (length drive) and ``rope_loads`` (force drive) per tendon name.
+    """
+
+    params: Params
+    SC: exu.SystemContainer
+    mbs: exu.MainSystem
+    drive: Drive
+    nodes: dict[str, int]
+    bodies: dict[str, int]
+    joints: dict[str, int]
+    springs: dict[str, int]
+    ropes: dict[str, int]
+    rope_nodes: dict[str, int]
+    rope_constraints: dict[str, int]
+    rope_loads: dict[str, int]
+    paths: dict[str, list[PathElement]]
+    initial_path_length: dict[str, float]
+    """Path length of each tendon at t = 0 [m]."""
+    reference_phi: dict[str, float]
+    history: "History"
+
+    # -- state access ------------------------------------------------------------------------
+    def _phi(self) -> tuple[np.ndarray, np.ndarray]:
+        q = self.mbs.systemData.GetODE2Coordinates()
+        v = self.mbs.systemData.GetODE2Coordinates_t()
+        phi, omega = [], []
+        for s in SEGMENTS[1:]:
+            i = self.mbs.GetNodeODE2Index(self.nodes[s]) + 2
+            phi.append(self.reference_phi[s] + q[i])
+            omega.append(v[i])
+        return np.array(phi), np.array(omega)
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint flexion angles (MCP, PIP, DIP) [rad] and their rates [rad/s] now."""
+        phi, omega = self._phi()
+        prox = np.concatenate(([0.0], phi[:-1]))
+        prox_w = np.concatenate(([0.0], omega[:-1]))
+        return prox - phi, prox_w - omega
+
+    def rope_length(self, tendon: str) -> float:
+        """Current tendon path length [m]."""
+        return float(self.mbs.GetObjectOutput(self.ropes[tendon], exu.OutputVariableType.Distance))
+
+    def rope_tension(self, tendon: str) -> float:
+        """Current rope force [N] (positive = tension; a slack rope shows at most -regularization_force)."""
+        return float(self.mbs.GetObjectOutput(self.ropes[tendon], exu.OutputVariableType.ForceLocal))
+
+    def rope_rest_length(self, tendon: str, t: float) -> float:
+        """Rest length of the rope [m] at time ``t`` (length drive) or now (force drive)."""
+        if self.drive.mode == "length":
+            s = self.drive.shortening(tendon, t)
+        else:
+            q = self.mbs.systemData.GetODE2Coordinates()
+            s = q[self.mbs.GetNodeODE2Index(self.rope_nodes[tendon])]
+        return self.initial_path_length[tendon] + self.params.tendon.get(tendon).slack - s
+
+    def passive_torques(self, t: float) -> np.ndarray:
+        """Passive torque of each joint [N m] now (as the connectors compute it)."""
+        if not self.params.passive.enabled:
+            return np.zeros(3)
+        theta, omega = self.joint_state()
+        delayed = self.history.delayed(t)
+        return np.array([passive_torque.joint_torque(self.params.passive, j, theta, omega[i], delayed[i])
+                         for i, j in enumerate(JOINTS)])
+
+
+class History:
+    """Joint angles of the past steps, for the delayed angle theta(t - d) of eq. (1)."""
+
+    def __init__(self, delay: float, theta0: np.ndarray):
+        self.delay = delay
+        self.times: list[float] = [0.0]
+        self.values: list[np.ndarray] = [np.array(theta0, dtype=float)]
+        self.current_delayed = np.array(theta0, dtype=float)
+
+    def record(self, t: float, theta: np.ndarray) -> None:
+        if t <= self.times[-1]:  # a repeated or reduced step overwrites the future
+            k = bisect.bisect_left(self.times, t)
+            del self.times[k:], self.values[k:]
+            if not self.times:
+                self.times, self.values = [t], [np.array(theta, dtype=float)]
+                return
+        self.times.append(t)
+        self.values.append(np.array(theta, dtype=float))
+        # forget what no delayed lookup can reach any more
+        if len(self.times) > 4096:
+            cut = bisect.bisect_left(self.times, t - 2 * self.delay - 1e-12) - 1
+            if cut > 0:
+                del self.times[:cut], self.values[:cut]
+
+    def delayed(self, t: float) -> np.ndarray:
+        """Angles at t - delay (linear interpolation; the initial posture before t = 0)."""
+        td = t - self.delay
+        if td <= self.times[0]:
+            return self.values[0]
+        k = bisect.bisect_right(self.times, td)
+        if k >= len(self.times):
+            return self.values[-1]
+        t0, t1 = self.times[k - 1], self.times[k]
+        w = (td - t0) / (t1 - t0) if t1 > t0 else 1.0
+        return (1 - w) * self.values[k - 1] + w * self.values[k]
+
+
+def _rigid_marker(mbs, body: int, local) -> int:
+    return mbs.AddMarker(MarkerBodyRigid(bodyNumber=body, localPosition=[local[0], local[1], 0.0]))
+
+
+def build_model(params: Params, drive: str = "length") -> FingerModel:
+    """Build the Exudyn model for ``params``. ``drive``: 'length' (ropes shortened as prescribed by
+    ``model.drive``) or 'force' (ropes pulled with ``model.drive.force`` [N])."""
+    problems = validate(params) + path_problems(params)
+    if problems:
+        from .params import ParameterError
+
+        raise ParameterError(problems)
+    if drive not in ("length", "force"):
+        raise ValueError(f"drive must be 'length' or 'force', not {drive!r}")
+
+    SC = exu.SystemContainer()
+    mbs = SC.AddSystem()
+    theta0 = np.radians(params.initial.angles_deg())
+    poses = segment_poses(params, theta0)
+    ground = mbs.AddObject(ObjectGround())
+    segment_body = {"metacarpal": ground}
+    nodes, bodies, reference_phi = {}, {}, {}
+    for s in SEGMENTS[1:]:
+        seg = params.segment.phalanx(s)
+        com = to_world(poses[s], (seg.com, 0.0))
+        phi = poses[s][1]
+        nodes[s] = mbs.AddNode(NodeRigidBody2D(referenceCoordinates=[com[0], com[1], phi]))
+        bodies[s] = mbs.AddObject(ObjectRigidBody2D(nodeNumber=nodes[s], mass=seg.mass, inertia=seg.inertia,
+                                                    visualization=VObjectRigidBody2D(show=False)))
+        segment_body[s] = bodies[s]
+        reference_phi[s] = phi
+
+    def local(segment: str, p) -> tuple[float, float]:
+        """Segment-frame point -> body-local point (bodies are referenced at their centre of mass)."""
+        if segment == "metacarpal":
+            return (p[0], p[1])
+        return (p[0] - params.segment.phalanx(segment).com, p[1])
+
+    history = History(params.passive.history_delay, theta0)
+    joints, springs = {}, {}
+    joint_markers = {}
+    for i, j in enumerate(JOINTS):
+        prox, dist = SEGMENTS[i], SEGMENTS[i + 1]
+        centre_prox = (0.0, 0.0) if prox == "metacarpal" else (params.segment.phalanx(prox).length, 0.0)
+        m0 = _rigid_marker(mbs, segment_body[prox], local(prox, centre_prox))
+        m1 = _rigid_marker(mbs, segment_body[dist], local(dist, (0.0, 0.0)))
+        joint_markers[j] = (m0, m1)
+        joints[j] = mbs.AddObject(RevoluteJoint2D(markerNumbers=[m0, m1]))
+
+    if params.passive.enabled:
+        springs = _add_passive_torques(mbs, params, joint_markers, history)
+
+    # tendons
+    ground_node = mbs.AddNode(NodePointGround())
+    ground_coord = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=ground_node, coordinate=0))
+    ropes, rope_nodes, rope_constraints, rope_loads, paths = {}, {}, {}, {}, {}
+    model_drive = Drive(mode=drive)
+    for tname in TENDONS:
+        path = tendon_path(params, tname)
+        paths[tname] = path
+        markers, radii = [], []
+        axes = exu.Vector3DList()
+        for el in path:
+            markers.append(_rigid_marker(mbs, segment_body[el.segment], local(el.segment, el.position)))
+            radii.append(el.radius)
+            axes.Append([0.0, 0.0, el.axis_z])
+        rope_nodes[tname] = mbs.AddNode(NodeGenericODE2(referenceCoordinates=[0.0], initialCoordinates=[0.0],
+                                                        initialCoordinates_t=[0.0], numberOfODE2Coordinates=1))
+        coord = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=rope_nodes[tname], coordinate=0))
+        mbs.AddObject(ObjectMass1D(nodeNumber=rope_nodes[tname], mass=ROPE_COORDINATE_MASS,
+                                   visualization=VObjectMass1D(show=False)))
+        if drive == "length":
+            rope_constraints[tname] = mbs.AddObject(CoordinateConstraint(
+                markerNumbers=[ground_coord, coord],
+                offsetUserFunction=lambda mbs_, t, item, lOffset, tn=tname: model_drive.shortening(tn, t),
+                offsetUserFunction_t=lambda mbs_, t, item, lOffset, tn=tname: model_drive.shortening_rate(tn, t)))
+        else:
+            rope_loads[tname] = mbs.AddLoad(LoadCoordinate(
+                markerNumber=coord, load=0.0,
+                loadUserFunction=lambda mbs_, t, load, tn=tname: model_drive.force[tn]))
+        ropes[tname] = mbs.AddObject(ObjectConnectorReevingSystemSprings(
+            markerNumbers=markers + [coord, ground_coord], hasCoordinateMarkers=True, coordinateFactors=[-1.0, 0.0],
+            stiffnessPerLength=params.rope.axial_stiffness, dampingPerLength=params.rope.axial_damping,
+            regularizationForce=params.rope.regularization_force, referenceLength=1.0,
+            sheavesAxes=axes, sheavesRadii=radii,
+            visualization=VObjectConnectorReevingSystemSprings(show=True, ropeRadius=0.0004)))
+
+    mbs.Assemble()
+    initial_length = {}
+    for tname in TENDONS:
+        # after Assemble the current configuration is the initial one
+        initial_length[tname] = float(mbs.GetObjectOutput(ropes[tname], exu.OutputVariableType.Distance))
+        mbs.SetObjectParameter(ropes[tname], "referenceLength", initial_length[tname] + params.tendon.get(tname).slack)
+
+    return FingerModel(params=params, SC=SC, mbs=mbs, drive=model_drive, nodes=nodes, bodies=bodies,
+                       joints=joints, springs=springs, ropes=ropes, rope_nodes=rope_nodes,
+                       rope_constraints=rope_constraints, rope_loads=rope_loads, paths=paths,
+                       initial_path_length=initial_length, reference_phi=reference_phi, history=history)
+
+
+def _add_passive_torques(mbs, params: Params, joint_markers, history: History) -> dict[str, int]:
+    """One torsional connector per joint whose user function is eq. (1) (see exufinger.passive)."""
+    pas = params.passive
+    springs: dict[str, int] = {}
+    # the relative reading needs the proximal joint's angle; connectors are created MCP first and the
+    # user function reads the proximal connector's current rotation
+    for i, j in enumerate(JOINTS):
+        jp = pas.joint(j)
+        prox_spring = springs.get(JOINTS[i - 1]) if i > 0 else None
+        relative = pas.static_argument == "relative" and prox_spring is not None
+        sign = 1.0 if pas.history_sign == "paper" else -1.0
+        static, stiff = tuple(jp.static), tuple(jp.stiffness)
+        B, scale = jp.damping, jp.scale
+
+        uf = _passive_user_function(i, relative, prox_spring, static, stiff, B, scale, sign, history)
+        springs[j] = mbs.AddObject(ObjectConnectorTorsionalSpringDamper(
+            markerNumbers=list(joint_markers[j]), springTorqueUserFunction=uf,
+            visualization=VObjectConnectorTorsionalSpringDamper(show=False)))
+    return springs
+
+
+def _passive_user_function(i, relative, prox_spring, static, stiff, B, scale, sign, history):
+    """Eq. (1) for joint ``i`` as an Exudyn torsional spring-damper user function."""
+
+    def uf(mbs, t, itemNumber, rotation, angularVelocity, stiffness, damping, offset):
+        theta = -rotation          # flexion is a rotation about -z
+        omega = -angularVelocity
+        arg = theta
+        if relative:
+            arg = theta + mbs.GetObjectOutput(prox_spring, exu.OutputVariableType.Rotation)
+        tau_s = ((static[0] * arg + static[1]) * arg + static[2]) * arg + static[3]
+        kk = (stiff[0] * theta + stiff[1]) * theta + stiff[2]
+        delta = sign * (history.current_delayed[i] - theta)
+        # a positive return is a flexing (about -z) torque on the distal body
+        return scale * (tau_s - B * omega - kk * delta)
+
+    return uf
+
+
+class Stepper:
+    """Advances a :class:`FingerModel` in chunks with one persistent generalized-alpha solver."""
+
+    def __init__(self, model: FingerModel):
+        self.model = model
+        p = model.params.simulation
+        mbs = model.mbs
+        s = exu.SimulationSettings()
+        ti = s.timeIntegration
+        ti.numberOfSteps = 1
+        ti.endTime = p.step
+        ti.verboseMode = 0
+        ti.generalizedAlpha.spectralRadius = p.spectral_radius
+        ti.newton.useModifiedNewton = True
+        ti.adaptiveStep = True
+        ti.minimumStepSize = p.step * 1e-3
+        s.solutionSettings.writeSolutionToFile = False
+        self.settings = s
+        self.h = p.step
+        self.t = 0.0
+        history = model.history
+
+        def pre_step(mbs_, t):
+            history.current_delayed = history.delayed(t)
+            return True
+
+        def post_step(mbs_, t):
+            history.record(t, model.joint_state()[0])
+            return True
+
+        mbs.SetPreStepUserFunction(pre_step)
+        mbs.SetPostStepUserFunction(post_step)
+        self.solver = exu.MainSolverImplicitSecondOrder()
+        self.solver.InitializeSolver(mbs, s)
+
+    def advance(self, t_target: float) -> None:
+        """Integrate from the current time to ``t_target`` [s] in steps of ``simulation.step``."""
+        n = int(round((t_target - self.t) / self.h))
+        if n <= 0:
+            return
+        it = self.solver.it
+        it.startTime = self.t
+        it.endTime = self.t + n * self.h
+        it.numberOfSteps = n
+        it.currentStepSize = self.h
+        ok = self.solver.SolveSteps(self.model.mbs, self.settings)
+        if not ok:
+            raise SimulationError(f"solver did not converge between t = {self.t:.6f} s and {it.endTime:.6f} s "
+                                  f"({self.solver.GetErrorString()})", time=self.t)
+        self.t = it.endTime
+
+    def finalize(self) -> None:
+        self.solver.FinalizeSolver(self.model.mbs, self.settings)

@@ -1,0 +1,455 @@
+"""Model parameters: frozen dataclasses, loading, overrides and validation.
+
+Units are SI (m, kg, kg m^2, s, N, N m, rad) except fields whose name ends in ``_deg`` (degrees).
+The packaged defaults (``data/kamper2002.toml``) cite their source, value by value.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+JOINTS = ("MCP", "PIP", "DIP")
+"""Joint names, proximal to distal."""
+SEGMENTS = ("metacarpal", "proximal", "middle", "distal")
+"""Segment names, proximal to distal; joint ``JOINTS[i]`` connects ``SEGMENTS[i]`` and ``SEGMENTS[i+1]``."""
+TENDONS = ("FDS", "FDP")
+TENDON_JOINTS = {"FDS": ("MCP", "PIP"), "FDP": ("MCP", "PIP", "DIP")}
+"""The joints each tendon crosses."""
+TENDON_INSERTION = {"FDS": "middle", "FDP": "distal"}
+"""The segment each tendon inserts on."""
+
+DEFAULTS_RESOURCE = "kamper2002.toml"
+
+
+class ParameterError(ValueError):
+    """Invalid parameters. ``problems`` lists one line per bad field: name, value, allowed range."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__("; ".join(self.problems))
+
+
+def _num(lo: float, hi: float, unit: str, lo_open: bool = False) -> Any:
+    """A float field with an allowed range [lo, hi] (or (lo, hi] when ``lo_open``)."""
+    return field(metadata={"range": (lo, hi), "unit": unit, "lo_open": lo_open})
+
+
+def _choice(*options: str) -> Any:
+    return field(metadata={"choices": options})
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A phalanx. Frame: origin at its proximal joint centre, x along the bone, y dorsal."""
+
+    length: float = _num(0.0, 0.2, "m", lo_open=True)
+    """Joint centre to joint centre (tip for the distal segment) [m]."""
+    mass: float = _num(0.0, 1.0, "kg", lo_open=True)
+    inertia: float = _num(0.0, 1e-3, "kg m^2", lo_open=True)
+    """Moment of inertia about the centre of mass, about the joint axes [kg m^2]."""
+    com: float = _num(0.0, 0.2, "m")
+    """Centre of mass on the segment axis, distance from the proximal joint centre [m]."""
+    diameter_proximal: float = _num(0.0, 0.05, "m", lo_open=True)
+    """Diameter at the proximal end, used only by :func:`exufinger.geometry.segment_inertia` [m]."""
+    diameter_distal: float = _num(0.0, 0.05, "m", lo_open=True)
+
+
+@dataclass(frozen=True)
+class Metacarpal:
+    """The fixed metacarpal; its frame is the world frame (origin at the MCP centre, x distal, y dorsal)."""
+
+    length: float = _num(0.0, 0.2, "m", lo_open=True)
+    """Drawn length; the tendons' origins lie on it [m]."""
+
+
+@dataclass(frozen=True)
+class Segments:
+    proximal: Segment
+    middle: Segment
+    distal: Segment
+    metacarpal: Metacarpal
+
+    def phalanx(self, name: str) -> Segment:
+        return getattr(self, name)
+
+
+@dataclass(frozen=True)
+class Geometry:
+    density: float = _num(100.0, 5000.0, "kg/m^3")
+    """Tissue density for the geometric mass estimate [kg/m^3] (paper: 1100)."""
+
+
+@dataclass(frozen=True)
+class JointPassive:
+    """Eq. (1) of the paper for one joint: tau = scale * (tau_s - B*omega - K(theta)*Delta_theta)."""
+
+    static: tuple[float, ...] = field(metadata={"unit": "N m", "length": 4})
+    """Static torque cubic in theta [rad], highest power first [N m]; positive = flexing."""
+    stiffness: tuple[float, ...] = field(metadata={"unit": "N m/rad", "length": 3})
+    """Dynamic stiffness quadratic in theta_j [rad], highest power first [N m/rad]."""
+    damping: float = _num(0.0, 1.0, "N m s/rad")
+    """Damping B [N m s/rad]."""
+    scale: float = _num(0.0, 100.0, "1")
+    """Multiplies the whole passive torque of this joint (1 = paper)."""
+
+
+@dataclass(frozen=True)
+class Passive:
+    enabled: bool
+    """False: no passive joint torque at all (paper Fig. 5)."""
+    static_argument: str = _choice("relative", "own")
+    """'relative': tau_s at (theta_j - theta_proximal), the paper's literal text; 'own': at theta_j."""
+    history_sign: str = _choice("paper", "damping")
+    """'paper': Delta = theta(t-d) - theta(t) (K term acts with the motion); 'damping': the opposite."""
+    history_delay: float = _num(0.0, 0.1, "s")
+    """Delay d of the Delta-theta term [s] (paper: 5 ms)."""
+    MCP: JointPassive
+    PIP: JointPassive
+    DIP: JointPassive
+
+    def joint(self, name: str) -> JointPassive:
+        return getattr(self, name)
+
+
+@dataclass(frozen=True)
+class Tendon:
+    """An extrinsic flexor modelled as a rope shortened at its proximal end at constant speed."""
+
+    speed: float = _num(0.0, 1.0, "m/s")
+    """Shortening speed of the proximal end [m/s]."""
+    slack: float = _num(0.0, 0.01, "m")
+    """Initial slack: rope rest length minus path length at t = 0 [m]."""
+    insertion_x: float = _num(0.0, 0.05, "m")
+    """Insertion on its segment, distance from that segment's proximal joint centre [m]."""
+    moment_arm: Mapping[str, float] = field(metadata={"unit": "m", "range": (0.001, 0.03)})
+    """Joint radius per crossed joint: distance from the joint centre to the rope [m]."""
+
+
+@dataclass(frozen=True)
+class Tendons:
+    FDS: Tendon
+    FDP: Tendon
+
+    def get(self, name: str) -> Tendon:
+        return getattr(self, name)
+
+
+@dataclass(frozen=True)
+class Rope:
+    axial_stiffness: float = _num(1.0, 1e9, "N")
+    """EA [N]; the rope force is EA*(L - L0)/L0 + DA*(dL/dt - dL0/dt)/L0, tension only."""
+    axial_damping: float = _num(0.0, 1e6, "N s")
+    """DA [N s]."""
+    regularization_force: float = _num(0.0, 1.0, "N", lo_open=True)
+    """Largest compressive force a slack rope carries (Exudyn regularisation) [N]."""
+
+
+@dataclass(frozen=True)
+class Routing:
+    """How tendon paths are built from the moment arms; see docs/MODEL.md for the drawing."""
+
+    clearance: float = _num(0.0, 0.01, "m", lo_open=True)
+    """Guides sit this far palmar of the joint sheave circle [m]."""
+    guide_offset: float = _num(0.0, 0.02, "m", lo_open=True)
+    """Guide distance from the joint centre along the segment [m]."""
+    anchor_distance: float = _num(0.0, 0.2, "m", lo_open=True)
+    """Tendon origin on the metacarpal, distance proximal of the MCP centre [m]."""
+    sheave_segment: Mapping[str, str] = field(metadata={"choices_per_joint": True})
+    """Per joint: the segment (proximal or distal of the joint) that carries its sheave."""
+    pulleys: Mapping[str, bool] = field(metadata={"keys": SEGMENTS})
+    """Per segment: whether its pulleys (guides and sheaves) are present."""
+
+
+@dataclass(frozen=True)
+class Initial:
+    MCP_deg: float = _num(-60.0, 120.0, "deg")
+    PIP_deg: float = _num(-60.0, 120.0, "deg")
+    DIP_deg: float = _num(-60.0, 120.0, "deg")
+
+    def angles_deg(self) -> tuple[float, float, float]:
+        return (self.MCP_deg, self.PIP_deg, self.DIP_deg)
+
+
+@dataclass(frozen=True)
+class Simulation:
+    step: float = _num(1e-6, 1e-2, "s")
+    """Integration step [s]."""
+    output_interval: float = _num(1e-5, 1.0, "s")
+    """Spacing of the recorded samples [s]; a multiple of ``step``."""
+    t_end: float = _num(0.0, 100.0, "s", lo_open=True)
+    """Time limit [s]."""
+    stop_angle_deg: float = _num(0.0, 180.0, "deg")
+    """The run stops when the watched joint reaches this flexion [deg]."""
+    stop_joint: str = _choice("any", "MCP", "PIP", "DIP")
+    """Which joint the stop angle watches."""
+    spectral_radius: float = _num(0.0, 1.0, "1")
+    """Generalized-alpha spectral radius at infinity (1 = no numerical damping)."""
+    user_functions: str = _choice("python", "symbolic")
+    """Passive torques as Python user functions (the readable reference) or exudyn.symbolic ones (faster)."""
+
+
+@dataclass(frozen=True)
+class Params:
+    """Everything the model uses. Build with :func:`default_params`, :func:`load_params`, :func:`with_overrides`."""
+
+    segment: Segments
+    geometry: Geometry
+    passive: Passive
+    tendon: Tendons
+    rope: Rope
+    routing: Routing
+    initial: Initial
+    simulation: Simulation
+    citation: str = ""
+
+
+# ----------------------------------------------------------------------------------------------
+# dict <-> dataclass
+
+def to_dict(params: Params) -> dict[str, Any]:
+    """Plain nested dict (JSON/TOML friendly) of a parameter set."""
+
+    def conv(obj: Any) -> Any:
+        if dataclasses.is_dataclass(obj):
+            return {f.name: conv(getattr(obj, f.name)) for f in fields(obj)}
+        if isinstance(obj, Mapping):
+            return {k: conv(v) for k, v in obj.items()}
+        if isinstance(obj, tuple):
+            return [conv(v) for v in obj]
+        return obj
+
+    return conv(params)
+
+
+def _build(cls: type, data: Any, path: str) -> Any:
+    if not isinstance(data, Mapping):
+        raise ParameterError([f"{path or 'parameters'}: expected a table, got {data!r}"])
+    known = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ParameterError([f"{_join(path, k)}: unknown key (known: {', '.join(known)})" for k in unknown])
+    missing = [k for k, f in known.items() if k not in data and f.default is dataclasses.MISSING
+               and f.default_factory is dataclasses.MISSING]
+    if missing:
+        raise ParameterError([f"{_join(path, k)}: missing" for k in missing])
+    kwargs = {}
+    for name, value in data.items():
+        f = known[name]
+        sub = _join(path, name)
+        ftype = _resolve_type(cls, f)
+        if dataclasses.is_dataclass(ftype):
+            kwargs[name] = _build(ftype, value, sub)
+        elif isinstance(value, list):
+            kwargs[name] = tuple(value)
+        elif isinstance(value, Mapping):
+            kwargs[name] = dict(value)
+        else:
+            kwargs[name] = value
+    return cls(**kwargs)
+
+
+def _resolve_type(cls: type, f: dataclasses.Field) -> Any:
+    hints = _TYPE_HINTS.setdefault(cls, __import__("typing").get_type_hints(cls))
+    return hints[f.name]
+
+
+_TYPE_HINTS: dict[type, dict[str, Any]] = {}
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def from_dict(data: Mapping[str, Any]) -> Params:
+    """Build and validate a :class:`Params` from a nested dict; raises :class:`ParameterError`."""
+    params = _build(Params, data, "")
+    problems = validate(params)
+    if problems:
+        raise ParameterError(problems)
+    return params
+
+
+# ----------------------------------------------------------------------------------------------
+# validation
+
+def _is_real(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _check_number(path: str, v: Any, meta: Mapping[str, Any]) -> list[str]:
+    lo, hi = meta["range"]
+    unit = meta.get("unit", "")
+    left = "(" if meta.get("lo_open") else "["
+    allowed = f"allowed {left}{lo:g}, {hi:g}] {unit}".rstrip()
+    if not _is_real(v):
+        return [f"{path} = {v!r}: not a number ({allowed})"]
+    if not math.isfinite(v):
+        return [f"{path} = {v!r}: not finite ({allowed})"]
+    if v < lo or v > hi or (meta.get("lo_open") and v == lo):
+        return [f"{path} = {v!r}: out of range ({allowed})"]
+    return []
+
+
+def _validate_fields(obj: Any, path: str) -> list[str]:
+    problems: list[str] = []
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        p = _join(path, f.name)
+        meta = f.metadata
+        if dataclasses.is_dataclass(v):
+            problems += _validate_fields(v, p)
+        elif "choices" in meta:
+            if v not in meta["choices"]:
+                problems.append(f"{p} = {v!r}: not one of {', '.join(meta['choices'])}")
+        elif "range" in meta and not isinstance(v, Mapping):
+            problems += _check_number(p, v, meta)
+        elif "length" in meta:
+            if not isinstance(v, tuple) or len(v) != meta["length"]:
+                problems.append(f"{p} = {v!r}: expected a list of {meta['length']} numbers")
+            else:
+                for i, c in enumerate(v):
+                    if not _is_real(c) or not math.isfinite(c):
+                        problems.append(f"{p}[{i}] = {c!r}: not a finite number")
+        elif f.type in ("bool",) or isinstance(f.default, bool):
+            if not isinstance(v, bool):
+                problems.append(f"{p} = {v!r}: expected true or false")
+    return problems
+
+
+def validate(params: Params) -> list[str]:
+    """All problems of a parameter set, one line each (empty list: valid)."""
+    problems = _validate_fields(params, "")
+    if not isinstance(params.passive.enabled, bool):
+        problems.append(f"passive.enabled = {params.passive.enabled!r}: expected true or false")
+    for name in SEGMENTS[1:]:
+        seg = params.segment.phalanx(name)
+        if _is_real(seg.com) and _is_real(seg.length) and seg.com > seg.length:
+            problems.append(f"segment.{name}.com = {seg.com!r}: out of range (allowed [0, length={seg.length:g}] m)")
+    for tname in TENDONS:
+        t = params.tendon.get(tname)
+        arms = t.moment_arm
+        if not isinstance(arms, Mapping) or set(arms) != set(TENDON_JOINTS[tname]):
+            problems.append(f"tendon.{tname}.moment_arm = {arms!r}: expected keys {', '.join(TENDON_JOINTS[tname])}")
+        else:
+            meta = {"range": (0.001, 0.03), "unit": "m"}
+            for j in TENDON_JOINTS[tname]:
+                problems += _check_number(f"tendon.{tname}.moment_arm.{j}", arms[j], meta)
+        seg_len = params.segment.phalanx(TENDON_INSERTION[tname]).length
+        if _is_real(t.insertion_x) and _is_real(seg_len) and t.insertion_x > seg_len:
+            problems.append(f"tendon.{tname}.insertion_x = {t.insertion_x!r}: out of range "
+                            f"(allowed [0, {seg_len:g}] m, the {TENDON_INSERTION[tname]} segment's length)")
+    r = params.routing
+    allowed_owner = {j: (SEGMENTS[i], SEGMENTS[i + 1]) for i, j in enumerate(JOINTS)}
+    if not isinstance(r.sheave_segment, Mapping) or set(r.sheave_segment) != set(JOINTS):
+        problems.append(f"routing.sheave_segment = {r.sheave_segment!r}: expected keys {', '.join(JOINTS)}")
+    else:
+        for j, seg in r.sheave_segment.items():
+            if seg not in allowed_owner[j]:
+                problems.append(f"routing.sheave_segment.{j} = {seg!r}: not one of {', '.join(allowed_owner[j])}")
+    if not isinstance(r.pulleys, Mapping) or set(r.pulleys) != set(SEGMENTS):
+        problems.append(f"routing.pulleys = {r.pulleys!r}: expected keys {', '.join(SEGMENTS)}")
+    else:
+        for s, v in r.pulleys.items():
+            if not isinstance(v, bool):
+                problems.append(f"routing.pulleys.{s} = {v!r}: expected true or false")
+    sim = params.simulation
+    if _is_real(sim.step) and _is_real(sim.output_interval) and sim.step > 0:
+        ratio = sim.output_interval / sim.step
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            problems.append(f"simulation.output_interval = {sim.output_interval!r}: must be a whole multiple "
+                            f"of simulation.step = {sim.step!r}")
+    return problems
+
+
+# ----------------------------------------------------------------------------------------------
+# loading, overrides, export
+
+def default_dict() -> dict[str, Any]:
+    """The packaged paper defaults as a nested dict (a fresh copy)."""
+    text = resources.files("exufinger.data").joinpath(DEFAULTS_RESOURCE).read_text(encoding="utf-8")
+    data = tomllib.loads(text)
+    data.setdefault("citation", _CITATION)
+    return data
+
+
+_CITATION = ("Kamper DG, Hornby TG, Rymer WZ (2002). Extrinsic flexor muscles generate concurrent flexion "
+             "of all three finger joints. Journal of Biomechanics 35(12), 1581-1589.")
+
+
+def default_params() -> Params:
+    """The packaged defaults (paper values plus exufinger's documented choices)."""
+    return from_dict(default_dict())
+
+
+def load_params(path: str | Path) -> Params:
+    """Load a complete parameter set from a TOML or JSON file (the format of ``exufinger params``)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError([f"{path}: cannot read ({exc.strerror or exc})"]) from None
+    try:
+        data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
+    except (ValueError, tomllib.TOMLDecodeError) as exc:
+        raise ParameterError([f"{path}: malformed {'JSON' if path.suffix.lower() == '.json' else 'TOML'} ({exc})"]) from None
+    if isinstance(data, Mapping) and "params" in data and "tendon_paths" in data:
+        data = data["params"]  # the resolved export of `exufinger params --json`
+    return from_dict(data)
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: TOML syntax (numbers, true/false, strings, [lists], {tables}); bare words as strings."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def set_in(data: dict[str, Any], key: str, value: Any) -> None:
+    """Set a dotted ``key`` (e.g. ``tendon.FDS.speed``) in a nested dict; unknown keys raise ParameterError."""
+    parts = key.split(".")
+    node: Any = data
+    for i, part in enumerate(parts):
+        here = ".".join(parts[: i + 1])
+        if not isinstance(node, dict) or part not in node:
+            known = ", ".join(node) if isinstance(node, dict) else "(none: not a table)"
+            raise ParameterError([f"{here}: unknown key (known: {known})"])
+        if i == len(parts) - 1:
+            node[part] = value
+        else:
+            node = node[part]
+
+
+def with_overrides(params: Params, overrides: Mapping[str, Any] | None = None) -> Params:
+    """A copy of ``params`` with dotted-key overrides applied and validated."""
+    if not overrides:
+        return params
+    data = copy.deepcopy(to_dict(params))
+    for key, value in overrides.items():
+        set_in(data, key, value)
+    return from_dict(data)
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["tendon.FDS.speed=0.03", ...]`` -> ``{"tendon.FDS.speed": 0.03, ...}``."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ParameterError([f"--set {item!r}: expected KEY=VALUE, e.g. tendon.FDS.speed=0.03"])
+        out[key.strip()] = parse_value(text.strip())
+    return out
+
+
+def to_toml(params: Params) -> str:
+    import tomli_w
+
+    return tomli_w.dumps(to_dict(params))

@@ -1,0 +1,110 @@
+"""Simulation results: time plus named signal arrays with units, summaries and CSV/JSON output."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .params import JOINTS, TENDONS
+
+SIGNAL_UNITS: dict[str, str] = {
+    **{f"theta_{j}": "rad" for j in JOINTS},
+    **{f"theta_{j}_deg": "deg" for j in JOINTS},
+    **{f"omega_{j}": "rad/s" for j in JOINTS},
+    **{f"tension_{t}": "N" for t in TENDONS},
+    **{f"path_length_{t}": "m" for t in TENDONS},
+    **{f"excursion_{t}": "m" for t in TENDONS},
+    **{f"shortening_{t}": "m" for t in TENDONS},
+    **{f"slack_{t}": "1" for t in TENDONS},
+    "tip_x": "m",
+    "tip_y": "m",
+    **{f"torque_passive_{j}": "N m" for j in JOINTS},
+}
+"""Every recorded signal and its unit. ``excursion`` = initial path length - path length (positive when the
+tendon is pulled in); ``shortening`` = prescribed shortening of the proximal end; ``slack`` = 1 while the
+rope carries no tension."""
+
+
+@dataclass
+class Result:
+    """One simulation run. ``signals[name]`` is an array over ``time`` [s]; units in :data:`SIGNAL_UNITS`."""
+
+    scenario: str
+    time: np.ndarray
+    signals: dict[str, np.ndarray]
+    stop_reason: str
+    """'stop_angle' (a joint reached the stop angle), 't_end' (time limit) or 'error'."""
+    params: Any = None
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == "time":
+            return self.time
+        try:
+            return self.signals[name]
+        except KeyError:
+            raise KeyError(f"unknown signal {name!r}; known: time, {', '.join(self.signals)}") from None
+
+    @property
+    def t_stop(self) -> float:
+        return float(self.time[-1])
+
+    def angles_deg(self, index: int = -1) -> dict[str, float]:
+        return {j: float(self.signals[f"theta_{j}_deg"][index]) for j in JOINTS}
+
+    def change_deg(self) -> dict[str, float]:
+        a0, a1 = self.angles_deg(0), self.angles_deg(-1)
+        return {j: a1[j] - a0[j] for j in JOINTS}
+
+    def at(self, name: str, t: float) -> float:
+        """Signal ``name`` linearly interpolated at time ``t`` [s]."""
+        return float(np.interp(t, self.time, self[name]))
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON summary of ``exufinger run --json``: angles in deg, time in s, tensions in N."""
+        return {
+            "scenario": self.scenario,
+            "t_stop": round(self.t_stop, 6),
+            "stop_reason": self.stop_reason,
+            "initial_deg": _rounded(self.angles_deg(0)),
+            "final_deg": _rounded(self.angles_deg(-1)),
+            "change_deg": _rounded(self.change_deg()),
+            "max_tension_N": {t: round(float(np.max(self.signals[f"tension_{t}"])), 6) for t in TENDONS},
+        }
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write time and every signal, units in the header, atomically."""
+        names = list(self.signals)
+        header = ",".join(["time [s]"] + [f"{n} [{SIGNAL_UNITS.get(n, '')}]" for n in names])
+        data = np.column_stack([self.time] + [self.signals[n] for n in names])
+        lines = [header] + [",".join(f"{v:.9g}" for v in row) for row in data]
+        return write_atomic(path, "\n".join(lines) + "\n")
+
+    def to_json(self, path: str | Path) -> Path:
+        return write_atomic(path, json.dumps(self.summary(), indent=2) + "\n")
+
+
+def _rounded(d: dict[str, float]) -> dict[str, float]:
+    return {k: round(v, 4) for k, v in d.items()}
+
+
+def write_atomic(path: str | Path, text: str) -> Path:
+    """Write ``text`` to a temporary file beside ``path`` and move it into place."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path

@@ -1,0 +1,52 @@
+"""The command line: exit codes, JSON output, files written, one-line errors."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from exufinger.cli import main
+
+
+def run_cli(*args):
+    proc = subprocess.run([sys.executable, "-m", "exufinger.cli", *args], capture_output=True, text=True, timeout=300)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def test_list_json(capsys):
+    assert main(["list", "--json"]) == 0
+    items = json.loads(capsys.readouterr().out)
+    assert "fig6-passive" in [i["name"] for i in items]
+
+
+def test_run_json_summary_and_files(tmp_path, capsys):
+    assert main(["run", "fig5-no-passive", "--json", "--out", str(tmp_path)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert set(s) == {"scenario", "t_stop", "stop_reason", "initial_deg", "final_deg", "change_deg", "max_tension_N"}
+    assert set(s["final_deg"]) == {"MCP", "PIP", "DIP"} and set(s["max_tension_N"]) == {"FDS", "FDP"}
+    header = (tmp_path / "fig5-no-passive.csv").read_text().splitlines()[0]
+    assert header.startswith("time [s],") and "theta_PIP_deg [deg]" in header and "tension_FDS [N]" in header
+    assert json.loads((tmp_path / "fig5-no-passive.json").read_text()) == s
+
+
+def test_params_json_has_paths(capsys):
+    assert main(["params", "fig7-no-proximal-pulleys", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["params"]["routing"]["pulleys"]["proximal"] is False
+    kinds = [e["kind"] for e in out["tendon_paths"]["FDP"]]
+    assert kinds[0] == "anchor" and kinds[-1] == "insertion"
+    assert all(e["segment"] != "proximal" for e in out["tendon_paths"]["FDP"])
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["run", "fig6-passive", "--set", "tendon.FDS.speed=-1"], "tendon.FDS.speed = -1: out of range"),
+    (["run", "fig6-passive", "--set", "tendon.FDS.sped=1"], "tendon.FDS.sped: unknown key"),
+    (["run", "fig6-passive", "--set", "novalue"], "expected KEY=VALUE"),
+    (["run", "fig99"], "unknown scenario 'fig99'"),
+])
+def test_bad_input_one_line_nonzero_no_traceback(args, fragment):
+    code, out, err = run_cli(*args)
+    assert code == 2
+    assert fragment in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -1,0 +1,23 @@
+"""The README holds exactly two set-up commands, and CI runs the test command verbatim."""
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def setup_commands():
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Set-up on a fresh machine", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```\n(.+?)\n```", section, flags=re.S)
+
+
+def test_two_setup_commands():
+    cmds = setup_commands()
+    assert len(cmds) == 2, cmds
+    assert "exufinger " in cmds[0] and "pytest" in cmds[1]
+
+
+def test_ci_runs_readme_test_command_verbatim():
+    ci = (ROOT / ".ci" / "run").read_text().splitlines()
+    assert setup_commands()[1] in ci
