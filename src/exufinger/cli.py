@@ -21,6 +21,7 @@ EXIT_SIMULATION = 3
 
 COMMAND_MODULES = [
     "exufinger.reproduce",
+    "exufinger.calibrate",
     "exufinger.fmu_tools",
     "exufinger.moment_arms",
     "exufinger.visual",

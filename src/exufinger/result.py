@@ -66,6 +66,18 @@ class Result:
         """Signal ``name`` linearly interpolated at time ``t`` [s]."""
         return float(np.interp(t, self.time, self[name]))
 
+    def crossing(self, signal: str, level: float) -> float | None:
+        """First time [s] at which ``signal`` reaches ``level`` (linear interpolation between samples), or None."""
+        y = self[signal]
+        above = np.nonzero(y >= level)[0]
+        if len(above) == 0:
+            return None
+        k = int(above[0])
+        if k == 0:
+            return float(self.time[0])
+        t0, t1, y0, y1 = self.time[k - 1], self.time[k], y[k - 1], y[k]
+        return float(t0 + (level - y0) / (y1 - y0) * (t1 - t0))
+
     def summary(self) -> dict[str, Any]:
         """The JSON summary of ``exufinger run --json``: angles in deg, time in s, tensions in N."""
         return {

@@ -11,6 +11,7 @@ from .model import FingerModel, SimulationError, Stepper, build_model
 from .params import JOINTS, TENDONS, Params, default_params, with_overrides
 from .result import Result
 from .routing import fingertip
+from .visual import RoutingMonitor
 from . import scenarios
 
 SLACK_TENSION = 0.0
@@ -18,12 +19,12 @@ SLACK_TENSION = 0.0
 
 
 def scenario_params(name: str, params: Params | None = None, overrides: Mapping[str, Any] | None = None) -> Params:
-    """The resolved parameters of scenario ``name``: base params (packaged defaults if None), then the
-    scenario's own overrides, then ``overrides``."""
+    """The resolved parameters of scenario ``name``: base params (packaged defaults if None), then
+    ``overrides``, then the scenario's own overrides computed from those (so that e.g. a +50 % radius
+    scenario scales your radius). A key the scenario sets cannot be overridden: it is the experiment."""
     scenario = scenarios.get(name)
-    base = params if params is not None else default_params()
-    resolved = with_overrides(base, scenario.overrides(base))
-    return with_overrides(resolved, overrides)
+    base = with_overrides(params if params is not None else default_params(), overrides)
+    return with_overrides(base, scenario.overrides(base))
 
 
 def _kwargs_to_overrides(kw: Mapping[str, Any]) -> dict[str, Any]:
@@ -41,6 +42,7 @@ class Recorder:
         radii = [el.radius for t in TENDONS for el in model.paths[t] if el.radius > 0]
         # a rope that jumps over a sheave changes its length by 2*pi*r at once
         self._jump = math.pi * min(radii) if radii else math.inf
+        self._routing = RoutingMonitor(model.params, model.paths)
 
     def sample(self, t: float) -> dict[str, float]:
         m = self.model
@@ -50,6 +52,10 @@ class Recorder:
             row[f"theta_{j}"] = theta[i]
             row[f"theta_{j}_deg"] = math.degrees(theta[i])
             row[f"omega_{j}"] = omega[i]
+        problem = self._routing.check(theta)
+        if problem is not None:
+            hint = " (the initial posture: see initial.MCP_deg, initial.PIP_deg, initial.DIP_deg)" if t == 0.0 else ""
+            raise SimulationError(f"{problem[1]} at t = {t:.4f} s{hint}", time=t, where=problem[0])
         for tn in TENDONS:
             length = m.rope_length(tn)
             if abs(length - self._last_length[tn]) > self._jump:
@@ -101,18 +107,26 @@ def run_params(params: Params, scenario: str = "custom",
     return run_model(model, scenario)
 
 
+def _last_state(rec: Recorder) -> str:
+    """The last recorded sample in words, for a failure that names no joint or tendon itself."""
+    r = rec.rows
+    angles = ", ".join(f"{j} {r[f'theta_{j}_deg'][-1]:.1f}" for j in JOINTS)
+    tensions = ", ".join(f"{tn} {r[f'tension_{tn}'][-1]:.3g}" for tn in TENDONS)
+    return f"last sample at t = {rec.time[-1]:.4f} s: {angles} deg, tension {tensions} N"
+
+
 def run_model(model: FingerModel, scenario: str = "custom") -> Result:
     """Step an already built model (length drive set up in ``model.drive``) until the stop rule."""
     params = model.params
     sim = params.simulation
     stepper = Stepper(model)
     rec = Recorder(model)
-    rec.sample(0.0)
     n_out = int(math.floor(sim.t_end / sim.output_interval + 1e-9))
     watched = range(3) if sim.stop_joint == "any" else [JOINTS.index(sim.stop_joint)]
     stop_rad = math.radians(sim.stop_angle_deg)
     reason = "t_end"
     try:
+        rec.sample(0.0)
         for k in range(1, n_out + 1):
             t = k * sim.output_interval
             stepper.advance(t)
@@ -120,9 +134,18 @@ def run_model(model: FingerModel, scenario: str = "custom") -> Result:
             if any(row[f"theta_{JOINTS[i]}"] >= stop_rad for i in watched):
                 reason = "stop_angle"
                 break
+        if reason == "t_end":
+            for tn in TENDONS:
+                if max(rec.rows[f"tension_{tn}"]) <= SLACK_TENSION:
+                    t_p = params.tendon.get(tn)
+                    raise SimulationError(
+                        f"tendon {tn}: never became taut before the time limit simulation.t_end = {sim.t_end:g} s "
+                        f"(slack {1e3 * t_p.slack:g} mm, shortening speed {t_p.speed:g} m/s)", time=stepper.t, where=tn)
     except SimulationError as exc:
+        if exc.where is None and rec.time:
+            exc = SimulationError(f"{exc}; {_last_state(rec)}", time=exc.time, where=exc.where)
         exc.partial = rec.result(scenario, "error", params, {"error": str(exc)})
-        raise
+        raise exc
     finally:
         stepper.finalize()
     return rec.result(scenario, reason, params, {"model": model})

@@ -1,0 +1,230 @@
+"""Calibration of what the paper does not give: the tendon moment arms (joint radii).
+
+Procedure (``exufinger calibrate``): bounded least squares (scipy ``least_squares``, trust-region
+reflective) over the five moment arms, each bounded by the literature range of :data:`LITERATURE`, fitted to
+the Fig. 6 results (net DIP and MCP change and the time at which the first joint reaches the stop
+angle; the PIP change at that moment is fixed by the stop rule itself), starting from Ketchum et al.
+(1978). A weak prior pulls each arm toward the middle of its literature range so that the fit is
+unique. Every other result of the paper (Fig. 5, Fig. 7, pulley removal, the six sensitivity runs) is
+then a prediction. ``--fit fig6-passive fig5-no-passive`` fits Fig. 5 as well (docs/REPRODUCTION.md).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .params import JOINTS, TENDON_JOINTS, Params, default_params, with_overrides
+
+LITERATURE: dict[tuple[str, str], tuple[float, float, str]] = {
+    ("FDS", "MCP"): (8.7e-3, 13.6e-3, "MyoHand index 8.7-13.6 mm (0-80 deg); An et al. 1979 9.4 mm; Ketchum et al. 1978 12.1 mm"),
+    ("FDS", "PIP"): (4.8e-3, 8.3e-3, "MyoHand 4.8-6.2 mm; An et al. 1979 6.1 mm; Ketchum et al. 1978 8.3 mm"),
+    ("FDP", "MCP"): (7.6e-3, 14.3e-3, "MyoHand 9.6-14.3 mm; An et al. 1979 7.6 mm; Ketchum et al. 1978 10.1 mm"),
+    ("FDP", "PIP"): (6.9e-3, 10.4e-3, "MyoHand 6.9-10.4 mm; An et al. 1979 8.1 mm; Ketchum et al. 1978 9.8 mm"),
+    ("FDP", "DIP"): (4.4e-3, 6.5e-3, "MyoHand 4.4-6.1 mm; An et al. 1979 4.9 mm; Ketchum et al. 1978 6.5 mm"),
+}
+"""Anatomical bounds [m] of each moment arm, (low, high, sources): the union of the values collected in
+the project's field notes (Ketchum et al. 1978; An et al. 1979 tendon offsets; the MuJoCo MyoHand index
+finger over 0-80 deg of flexion)."""
+
+FREE = [(t, j) for t in ("FDS", "FDP") for j in TENDON_JOINTS[t]]
+"""The calibrated quantities, in order."""
+
+START = {("FDS", "MCP"): 12.1e-3, ("FDS", "PIP"): 8.3e-3,
+         ("FDP", "MCP"): 10.1e-3, ("FDP", "PIP"): 9.8e-3, ("FDP", "DIP"): 6.5e-3}
+"""The fixed start point of the fit [m]: Ketchum et al. (1978), so that a rerun does not depend on the
+packaged values it regenerates."""
+
+PAPER_FIG6 = {"DIP": 63.0, "PIP": 75.0, "MCP": 43.0, "t": 0.63}
+"""Kamper et al. (2002) Fig. 6: net changes [deg] at 0.63 s, the end of the run."""
+
+TOLERANCE = {"angle": 5.0, "time": 0.05}
+"""Reproduction tolerances [deg], [s] (issue targets); they also scale the residuals."""
+
+
+@dataclass
+class StopState:
+    """The state at the first stop-angle crossing, interpolated between output samples."""
+
+    t: float
+    change_deg: dict[str, float]
+
+
+def stop_state(result) -> StopState:
+    """Interpolated time [s] and net joint changes [deg] at which the first watched joint reaches the stop angle
+    (the last sample if none did)."""
+    sim = result.params.simulation
+    watched = JOINTS if sim.stop_joint == "any" else (sim.stop_joint,)
+    times = [result.crossing(f"theta_{j}_deg", sim.stop_angle_deg) for j in watched]
+    times = [t for t in times if t is not None]
+    t = min(times) if times else result.t_stop
+    a0 = result.angles_deg(0)
+    return StopState(t, {j: result.at(f"theta_{j}_deg", t) - a0[j] for j in JOINTS})
+
+
+def arms_vector(params: Params) -> np.ndarray:
+    return np.array([params.tendon.get(t).moment_arm[j] for t, j in FREE])
+
+
+def with_arms(params: Params, x) -> Params:
+    return with_overrides(params, {f"tendon.{t}.moment_arm.{j}": float(v) for (t, j), v in zip(FREE, x)})
+
+
+PAPER_FIG5 = {"DIP": -8.0, "PIP": 75.0, "MCP": -7.0, "t": 0.25}
+"""Kamper et al. (2002) Fig. 5 caption: net changes [deg] at 0.25 s (the caption's final angles do not
+add up to these; the net changes agree with the abstract, see docs/REPRODUCTION.md)."""
+
+TARGETS = {"fig6-passive": PAPER_FIG6, "fig5-no-passive": PAPER_FIG5}
+"""Scenarios the calibration can fit: per scenario, the paper's net DIP and MCP changes and the stop time."""
+
+DEFAULT_FIT = ("fig6-passive",)
+"""What the packaged defaults were fitted to (Fig. 5 stays a prediction; docs/REPRODUCTION.md shows the
+joint Fig. 5 + Fig. 6 fit and why it is not the default)."""
+
+
+def scenario_residuals(params: Params, scenario: str) -> tuple[list[float], StopState]:
+    """Scaled misfits (DIP, MCP, time) of one fitted scenario."""
+    from .simulate import run_params, scenario_params
+
+    paper = TARGETS[scenario]
+    st = stop_state(run_params(scenario_params(scenario, params), scenario))
+    return [(st.change_deg["DIP"] - paper["DIP"]) / TOLERANCE["angle"],
+            (st.change_deg["MCP"] - paper["MCP"]) / TOLERANCE["angle"],
+            (st.t - paper["t"]) / TOLERANCE["time"]], st
+
+
+def residuals(params: Params, prior_weight: float, scenarios: tuple[str, ...]) -> tuple[np.ndarray, dict[str, StopState]]:
+    r: list[float] = []
+    states = {}
+    for name in scenarios:
+        ri, states[name] = scenario_residuals(params, name)
+        r += ri
+    for key, v in zip(FREE, arms_vector(params)):
+        lo, hi, _ = LITERATURE[key]
+        r.append(prior_weight * (v - 0.5 * (lo + hi)) / (0.5 * (hi - lo)))
+    return np.array(r), states
+
+
+@dataclass
+class Calibration:
+    arms: dict[str, dict[str, float]]
+    """Fitted moment arms [m] per tendon and joint."""
+    stop: dict[str, StopState]
+    """Per fitted scenario: the state at its stop."""
+    scenarios: tuple[str, ...]
+    residuals: list[float]
+    nfev: int
+    prior_weight: float
+    start: dict[str, dict[str, float]]
+    history: list[dict[str, Any]] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"arms_m": self.arms, "scenarios": list(self.scenarios),
+                "at_stop": {k: {"t": v.t, "change_deg": v.change_deg} for k, v in self.stop.items()},
+                "paper": {k: TARGETS[k] for k in self.scenarios}, "residuals": self.residuals, "nfev": self.nfev,
+                "prior_weight": self.prior_weight, "start_m": self.start,
+                "bounds_m": {f"{t}.{j}": LITERATURE[(t, j)][:2] for t, j in FREE},
+                "sources": {f"{t}.{j}": LITERATURE[(t, j)][2] for t, j in FREE}}
+
+
+def _nested(x) -> dict[str, dict[str, float]]:
+    out: dict[str, dict[str, float]] = {}
+    for (t, j), v in zip(FREE, x):
+        out.setdefault(t, {})[j] = float(v)
+    return out
+
+
+def calibrate(params: Params | None = None, prior_weight: float = 0.1, max_nfev: int = 60,
+              scenarios: tuple[str, ...] = DEFAULT_FIT, start: dict[tuple[str, str], float] | None = None,
+              report: Callable[[int, np.ndarray, dict[str, StopState]], None] | None = None) -> Calibration:
+    """Fit the five moment arms to the ``scenarios`` of :data:`TARGETS` (see the module docstring);
+    ``params`` gives every other value (packaged defaults if None); ``start`` the start point
+    (:data:`START` if None)."""
+    from scipy.optimize import least_squares
+
+    base = params if params is not None else default_params()
+    x0 = np.array([(start or START)[k] for k in FREE])
+    lo = np.array([LITERATURE[k][0] for k in FREE])
+    hi = np.array([LITERATURE[k][1] for k in FREE])
+    x0 = np.clip(x0, lo + 1e-6, hi - 1e-6)
+    history: list[dict[str, Any]] = []
+
+    def fun(x):
+        r, st = residuals(with_arms(base, x), prior_weight, scenarios)
+        history.append({"arms_mm": [round(1e3 * v, 4) for v in x], "cost": float(0.5 * r @ r),
+                        **{k: {"t": v.t, "change_deg": v.change_deg} for k, v in st.items()}})
+        if report is not None:
+            report(len(history), x, st)
+        return r
+
+    sol = least_squares(fun, x0, bounds=(lo, hi), x_scale=hi - lo, diff_step=2e-3, max_nfev=max_nfev,
+                        xtol=1e-4, ftol=1e-4)
+    r, st = residuals(with_arms(base, sol.x), prior_weight, scenarios)
+    return Calibration(arms=_nested(sol.x), stop=st, scenarios=scenarios, residuals=[float(v) for v in r],
+                       nfev=len(history),
+                       prior_weight=prior_weight, start=_nested(x0), history=history)
+
+
+def write_defaults(arms: dict[str, dict[str, float]], toml_path: Path) -> None:
+    """Replace the ``moment_arm = {...}`` lines of the packaged defaults file with calibrated values [m]."""
+    text = toml_path.read_text(encoding="utf-8")
+    for tendon, values in arms.items():
+        inner = ", ".join(f"{j} = {round(values[j], 6)!r}" for j in TENDON_JOINTS[tendon])
+        pattern = re.compile(rf"(\[tendon\.{tendon}\][^\[]*?)moment_arm = \{{[^}}]*\}}", re.S)
+        text, n = pattern.subn(lambda m: f"{m.group(1)}moment_arm = {{ {inner} }}", text, count=1)
+        if n != 1:
+            raise RuntimeError(f"moment_arm line of tendon {tendon} not found in {toml_path}")
+    toml_path.write_text(text, encoding="utf-8")
+
+
+def add_commands(sub, common) -> None:
+    import argparse
+    import json
+    import sys
+
+    def run(args: argparse.Namespace) -> int:
+        from .cli import base_params, overrides_of, print_json
+        from .params import DEFAULTS_RESOURCE
+        from importlib import resources
+
+        params = with_overrides(base_params(args), overrides_of(args))
+
+        def report(n, x, states):
+            line = f"calibrate: eval {n:3d}  arms [mm] " + " ".join(f"{1e3 * v:6.3f}" for v in x)
+            for name, st in states.items():
+                line += f" | {name} t={st.t:.4f} s " + " ".join(f"{j} {v:+6.2f}" for j, v in st.change_deg.items())
+            print(line, file=sys.stderr)
+
+        start = dict(zip(FREE, arms_vector(params))) if args.start_from_params else None
+        cal = calibrate(params, prior_weight=args.prior_weight, max_nfev=args.max_evals,
+                        scenarios=tuple(args.fit), start=start, report=report)
+        if args.write_defaults:
+            path = Path(str(resources.files("exufinger.data").joinpath(DEFAULTS_RESOURCE)))
+            write_defaults(cal.arms, path)
+            print(f"calibrate: wrote moment arms to {path}", file=sys.stderr)
+        if args.out:
+            from .result import write_atomic
+
+            write_atomic(Path(args.out), json.dumps(cal.to_dict(), indent=2) + "\n")
+        print_json(cal.to_dict())
+        return 0
+
+    p = sub.add_parser("calibrate", parents=[common], help="fit the tendon moment arms to the paper's Fig. 6",
+                       description=__doc__.split("\n\n", 1)[1] if __doc__ else None,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--prior-weight", type=float, default=0.1,
+                   help="weight of the pull toward the middle of each literature range (default 0.1)")
+    p.add_argument("--max-evals", type=int, default=60, help="largest number of Fig. 6 simulations (default 60)")
+    p.add_argument("--fit", nargs="+", choices=list(TARGETS), default=list(DEFAULT_FIT),
+                   help=f"scenarios whose paper results are fitted (default: {' '.join(DEFAULT_FIT)})")
+    p.add_argument("--start-from-params", action="store_true",
+                   help="start from the moment arms of the parameters instead of Ketchum et al. (1978)")
+    p.add_argument("--write-defaults", action="store_true",
+                   help="write the fitted arms into the packaged defaults (data/kamper2002.toml)")
+    p.add_argument("--out", metavar="FILE", help="also write the calibration record as JSON")
+    p.set_defaults(func=run)

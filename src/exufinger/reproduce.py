@@ -1,0 +1,340 @@
+"""``exufinger reproduce``: every experiment of Kamper et al. (2002), our numbers beside the paper's.
+
+:func:`reproduce` runs the scenario registry, builds one :class:`Row` per quantity the paper reports and
+writes ``REPORT.md``, ``reproduction.json`` and the figures. Which numbers were fitted by
+``exufinger calibrate`` and which are predictions is part of every row.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import scenarios
+from .calibrate import LITERATURE, PAPER_FIG5, PAPER_FIG6, TARGETS, TOLERANCE, stop_state
+from .params import JOINTS, Params, default_params, with_overrides
+from .result import Result, write_atomic
+
+PAPER_SENSITIVITY = {  # % change of MCP flexion for +50 %, section 3
+    "sens-dip-torque": 0.0, "sens-dip-radius": 0.0,   # "negligible impact"
+    "sens-pip-torque": 11.0, "sens-pip-radius": -14.0,
+    "sens-mcp-torque": -15.0, "sens-mcp-radius": 10.0,
+}
+SENSITIVITY_TOLERANCE = 5.0
+"""Percentage points."""
+
+
+@dataclass
+class Row:
+    scenario: str
+    quantity: str
+    paper: Any
+    model: Any
+    unit: str
+    tolerance: Any
+    passed: bool
+    basis: str
+    """'fitted' (calibrated on it), 'predicted', or 'stop rule' (fixed by the stop angle)."""
+    note: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["pass"] = d.pop("passed")
+        d["fitted"] = self.basis == "fitted"
+        return d
+
+
+def _fitted(scenario: str) -> str:
+    return "fitted" if scenario in TARGETS else "predicted"
+
+
+def _num_row(scenario, quantity, paper, model, unit, tol, basis, note="") -> Row:
+    return Row(scenario, quantity, paper, round(float(model), 3), unit, tol,
+               bool(abs(model - paper) <= tol), basis, note)
+
+
+def mean_rate_deg_s(r: Result, joint: str) -> float:
+    """Net change over the run divided by its duration [deg/s]."""
+    return r.change_deg()[joint] / r.t_stop
+
+
+def onset_times(r: Result) -> dict[str, float | None]:
+    """Start of sustained flexion [s] of each joint: the first sample from which its angular velocity stays
+    positive to the end of the run (None if it never does)."""
+    out: dict[str, float | None] = {}
+    for j in JOINTS:
+        not_flexing = np.nonzero(r[f"omega_{j}"] <= 0.0)[0]
+        if len(not_flexing) == 0:
+            out[j] = float(r.time[0])
+        elif not_flexing[-1] + 1 < len(r.time):
+            out[j] = float(r.time[not_flexing[-1] + 1])
+        else:
+            out[j] = None
+    return out
+
+
+def largest_extension_deg(r: Result, joint: str) -> float:
+    """Largest excursion [deg] of ``joint`` below its initial angle during the run (0 if none)."""
+    return float(max(0.0, r.angles_deg(0)[joint] - np.min(r[f"theta_{joint}_deg"])))
+
+
+def _run(args: tuple[str, Params | None, dict[str, Any] | None]) -> Result:
+    from .simulate import simulate
+
+    name, params, overrides = args
+    r = simulate(name, params=params, overrides=overrides)
+    r.meta.pop("model", None)  # Exudyn objects do not cross process boundaries
+    return r
+
+
+def run_all(params: Params | None, jobs: list[tuple[str, dict[str, Any] | None]], workers: int,
+            label: str = "reproduce") -> list[Result]:
+    """Run ``(scenario, overrides)`` jobs, ``workers`` processes at a time, with a progress line each."""
+    t0 = time.perf_counter()
+    tasks = [(name, params, ov) for name, ov in jobs]
+    results: list[Result] = []
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for k, r in enumerate(pool.map(_run, tasks), 1):
+                _progress(label, k, len(tasks), r, t0)
+                results.append(r)
+    else:
+        for k, task in enumerate(tasks, 1):
+            r = _run(task)
+            _progress(label, k, len(tasks), r, t0)
+            results.append(r)
+    return results
+
+
+def _progress(label: str, k: int, n: int, r: Result, t0: float) -> None:
+    ch = r.change_deg()
+    print(f"{label}: [{k:2d}/{n}] {r.scenario:<26s} t_stop {r.t_stop:.3f} s  "
+          + " ".join(f"{j} {ch[j]:+6.1f}" for j in JOINTS) + f"  ({time.perf_counter() - t0:5.1f} s)",
+          file=sys.stderr, flush=True)
+
+
+def build_rows(res: dict[str, Result]) -> list[Row]:
+    rows: list[Row] = []
+    f6, f5, f7 = res["fig6-passive"], res["fig5-no-passive"], res["fig7-no-proximal-pulleys"]
+    s6, s5, s7 = stop_state(f6), stop_state(f5), stop_state(f7)
+    tol_a, tol_t = TOLERANCE["angle"], TOLERANCE["time"]
+    # Fig. 6
+    for j in ("DIP", "PIP", "MCP"):
+        basis = "stop rule" if j == "PIP" else _fitted("fig6-passive")
+        rows.append(_num_row("fig6-passive", f"net change {j}", PAPER_FIG6[j], s6.change_deg[j], "deg", tol_a, basis))
+    rows.append(_num_row("fig6-passive", "time at stop", PAPER_FIG6["t"], s6.t, "s", tol_t, _fitted("fig6-passive")))
+    rates = {j: mean_rate_deg_s(f6, j) for j in JOINTS}
+    rows.append(Row("fig6-passive", "mean rate DIP > MCP and PIP > MCP", True,
+                    bool(rates["DIP"] > rates["MCP"] and rates["PIP"] > rates["MCP"]), "bool", "exact",
+                    bool(rates["DIP"] > rates["MCP"] and rates["PIP"] > rates["MCP"]), "predicted",
+                    "rates [deg/s]: " + ", ".join(f"{j} {v:.0f}" for j, v in rates.items())))
+    on = onset_times(f6)
+    spread = (max(on.values()) - min(on.values())) if all(v is not None for v in on.values()) else math.inf
+    rows.append(Row("fig6-passive", "spread of the flexion onsets (sustained positive velocity)", 0.0,
+                    round(spread, 4), "s", tol_t, bool(spread <= tol_t), "predicted",
+                    "onsets [s]: " + ", ".join(f"{j} {v:.3f}" if v is not None else f"{j} never" for j, v in on.items())
+                    + "; transient extension before onset [deg]: "
+                    + ", ".join(f"{j} {largest_extension_deg(f6, j):.1f}" for j in JOINTS)))
+    # Fig. 5
+    rows.append(_num_row("fig5-no-passive", "net change PIP", PAPER_FIG5["PIP"], s5.change_deg["PIP"], "deg", tol_a,
+                         "stop rule"))
+    for j in ("DIP", "MCP"):
+        v = s5.change_deg[j]
+        rows.append(Row("fig5-no-passive", f"net change {j}", PAPER_FIG5[j], round(v, 3), "deg",
+                        "extension, at most 15", bool(-15.0 <= v < 0.0), _fitted("fig5-no-passive")))
+    rows.append(_num_row("fig5-no-passive", "time at stop", PAPER_FIG5["t"], s5.t, "s", tol_t, _fitted("fig5-no-passive")))
+    # Fig. 7
+    for j in JOINTS:
+        rows.append(_num_row("fig7-no-proximal-pulleys", f"final {j} minus Fig. 6 final", 0.0,
+                             f7.angles_deg(-1)[j] - f6.angles_deg(-1)[j], "deg", tol_a, "predicted",
+                             "paper: final angles 'quite similar' to Fig. 6"))
+    rows.append(_num_row("fig7-no-proximal-pulleys", "time at stop", 0.69, s7.t, "s", tol_t, "predicted"))
+    for j in ("DIP", "PIP"):
+        r7, r6 = mean_rate_deg_s(f7, j), mean_rate_deg_s(f6, j)
+        rows.append(Row("fig7-no-proximal-pulleys", f"mean rate {j} below Fig. 6", True, bool(r7 < r6), "bool",
+                        "exact", bool(r7 < r6), "predicted", f"{r7:.0f} vs {r6:.0f} deg/s"))
+    # all pulleys removed
+    np1 = res["no-pulleys-1x"]
+    half = len(np1.time) // 2
+    slack_frac = float(np.mean(np1["slack_FDP"][half:]))
+    rows.append(Row("no-pulleys-1x", "FDP slack (fraction of the second half of the run)", "slack",
+                    round(slack_frac, 3), "1", "> 0.5", bool(slack_frac > 0.5), "predicted"))
+    np2 = res["no-pulleys"]
+    d_mcp = stop_state(np2).change_deg["MCP"] - s6.change_deg["MCP"]
+    rows.append(Row("no-pulleys", "net MCP change minus Fig. 6's (FDP 2x speed)", -10.0, round(d_mcp, 3), "deg",
+                    "-15 to -5", bool(-15.0 <= d_mcp <= -5.0), "predicted", "paper: 'decreased by almost 10 deg'"))
+    # sensitivity
+    base = stop_state(res["baseline-pip-stop"]).change_deg["MCP"]
+    for name, paper in PAPER_SENSITIVITY.items():
+        pct = 100.0 * (stop_state(res[name]).change_deg["MCP"] - base) / base
+        sign_ok = (abs(pct) <= SENSITIVITY_TOLERANCE) if paper == 0.0 else (math.copysign(1, pct) == math.copysign(1, paper))
+        rows.append(Row(name, "MCP flexion change vs baseline", paper, round(pct, 2), "%",
+                        SENSITIVITY_TOLERANCE, bool(sign_ok and abs(pct - paper) <= SENSITIVITY_TOLERANCE),
+                        "predicted", "paper 'negligible'" if paper == 0.0 else ""))
+    return rows
+
+
+# ----------------------------------------------------------------------------------------------
+# ambiguity study: the same geometry under each reading of the paper's text
+
+AMBIGUITIES = [
+    ("static_argument=relative, history_sign=paper", {"passive.static_argument": "relative", "passive.history_sign": "paper"}),
+    ("static_argument=relative, history_sign=damping", {"passive.static_argument": "relative", "passive.history_sign": "damping"}),
+    ("static_argument=own, history_sign=paper", {"passive.static_argument": "own", "passive.history_sign": "paper"}),
+    ("static_argument=own, history_sign=damping", {"passive.static_argument": "own", "passive.history_sign": "damping"}),
+]
+
+
+def ambiguity_jobs() -> list[tuple[str, dict[str, Any]]]:
+    return [("fig6-passive", ov) for _, ov in AMBIGUITIES]
+
+
+def ambiguity_rows(results: list[Result]) -> list[dict[str, Any]]:
+    out = []
+    for (label, _), r in zip(AMBIGUITIES, results):
+        st = stop_state(r)
+        out.append({"reading": label, "t_stop": round(st.t, 4),
+                    "change_deg": {j: round(v, 2) for j, v in st.change_deg.items()}})
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# figures and report
+
+def write_figures(res: dict[str, Result], rows: list[Row], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .visual import draw_posture, plot_angles
+
+    paths = []
+    for name, fig_label in (("fig5-no-passive", "Fig. 5"), ("fig6-passive", "Fig. 6"), ("fig7-no-proximal-pulleys", "Fig. 7")):
+        r = res[name]
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1.4, 1]})
+        plot_angles(r, ax=ax1)
+        ax1.set_title(f"{name} (paper {fig_label})")
+        draw_posture(r.params, np.radians([r.angles_deg(-1)[j] for j in JOINTS]), ax=ax2)
+        ax2.set_title(f"posture at t = {r.t_stop:.3f} s")
+        fig.tight_layout()
+        p = out / f"{name}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+    sens = [row for row in rows if row.scenario.startswith("sens-")]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    x = np.arange(len(sens))
+    ax.bar(x - 0.2, [row.paper for row in sens], 0.4, label="paper", color="0.6")
+    ax.bar(x + 0.2, [row.model for row in sens], 0.4, label="exufinger", color="tab:blue")
+    ax.set_xticks(x, [row.scenario.replace("sens-", "") for row in sens], rotation=20)
+    ax.set_ylabel("change of MCP flexion at PIP stop [%]")
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set_title("Sensitivity: +50 % passive torque or joint radius")
+    ax.legend()
+    fig.tight_layout()
+    p = out / "sensitivity.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(p)
+    return paths
+
+
+def _cell(v: Any) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+def report_markdown(rows: list[Row], ambiguity: list[dict[str, Any]], params: Params, elapsed: float,
+                    figures: list[Path]) -> str:
+    n_pass = sum(r.passed for r in rows)
+    lines = [
+        "# exufinger reproduction of Kamper, Hornby & Rymer (2002)",
+        "",
+        f"{n_pass} of {len(rows)} rows within tolerance. Generated by `exufinger reproduce` in {elapsed:.1f} s.",
+        "Basis: *fitted* = calibrated on it (`exufinger calibrate`), *predicted* = not used in any fit, "
+        "*stop rule* = fixed by the stop angle (80 deg).",
+        "",
+        "| scenario | quantity | paper | model | unit | tolerance | pass | basis | note |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(f"| {r.scenario} | {r.quantity} | {_cell(r.paper)} | {_cell(r.model)} | {r.unit} | "
+                     f"{_cell(r.tolerance)} | {'PASS' if r.passed else '**FAIL**'} | {r.basis} | {r.note} |")
+    lines += ["", "## Readings of the paper's ambiguous text (Fig. 6, packaged geometry)", "",
+              "| reading | time at stop [s] | DIP [deg] | PIP [deg] | MCP [deg] |", "|---|---|---|---|---|"]
+    for a in ambiguity:
+        c = a["change_deg"]
+        lines.append(f"| {a['reading']} | {a['t_stop']} | {c['DIP']} | {c['PIP']} | {c['MCP']} |")
+    lines += ["", f"Paper Fig. 6: 0.63 s, DIP {PAPER_FIG6['DIP']:g}, PIP {PAPER_FIG6['PIP']:g}, MCP {PAPER_FIG6['MCP']:g}.",
+              f"Packaged reading: static_argument={params.passive.static_argument}, "
+              f"history_sign={params.passive.history_sign}.", "",
+              "## Moment arms (joint radii) [mm]", "", "| tendon | joint | model | literature range | sources |",
+              "|---|---|---|---|---|"]
+    for (t, j), (lo, hi, src) in LITERATURE.items():
+        lines.append(f"| {t} | {j} | {1e3 * params.tendon.get(t).moment_arm[j]:.2f} | {1e3 * lo:.1f}-{1e3 * hi:.1f} | {src} |")
+    lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures]
+    lines += ["", "See docs/REPRODUCTION.md for the assumptions, the calibration and what remains different.", ""]
+    return "\n".join(lines)
+
+
+def reproduce(out: str | Path = "reproduction", params: Params | None = None, workers: int = 2,
+              figures: bool = True) -> list[Row]:
+    """Run every scenario and the ambiguity study, write REPORT.md, reproduction.json and figures to ``out``."""
+    t0 = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    base = params if params is not None else default_params()
+    jobs: list[tuple[str, dict[str, Any] | None]] = [(n, None) for n in scenarios.names()] + ambiguity_jobs()
+    results = run_all(base, jobs, workers)
+    res = {r.scenario: r for r in results[: len(scenarios.names())]}
+    rows = build_rows(res)
+    amb = ambiguity_rows(results[len(scenarios.names()):])
+    figs = write_figures(res, rows, out) if figures else []
+    elapsed = time.perf_counter() - t0
+    write_atomic(out / "REPORT.md", report_markdown(rows, amb, base, elapsed, figs))
+    write_atomic(out / "reproduction.json", json.dumps(
+        {"rows": [r.to_json() for r in rows], "ambiguity": amb, "elapsed_s": round(elapsed, 2)}, indent=2) + "\n")
+    for name, r in res.items():
+        r.to_csv(out / "runs" / f"{name}.csv")
+    return rows
+
+
+def add_commands(sub, common) -> None:
+    import argparse
+
+    def run(args: argparse.Namespace) -> int:
+        from .cli import _check_writable, base_params, overrides_of, print_json
+
+        _check_writable(Path(args.out))
+        params = with_overrides(base_params(args), overrides_of(args))
+        rows = reproduce(args.out, params, workers=args.workers)
+        n_pass = sum(r.passed for r in rows)
+        if args.json:
+            print_json({"rows": [r.to_json() for r in rows]})
+        else:
+            for r in rows:
+                print(f"{'PASS' if r.passed else 'FAIL'}  {r.scenario:<26s} {r.quantity:<52s} paper {_cell(r.paper):>6s}  "
+                      f"model {_cell(r.model):>8s} {r.unit}  [{r.basis}]")
+            print(f"{n_pass}/{len(rows)} within tolerance; report: {Path(args.out) / 'REPORT.md'}")
+        return 0
+
+    p = sub.add_parser("reproduce", parents=[common], help="rerun every experiment of the paper and write a report",
+                       description="Run every scenario of the registry (paper defaults unless --set/--params) and "
+                                   "write DIR/REPORT.md (paper vs model table), DIR/reproduction.json, figures (PNG) "
+                                   "and DIR/runs/*.csv. Angles in deg, times in s.")
+    p.add_argument("--out", metavar="DIR", default="reproduction", help="output directory (default: reproduction/)")
+    p.add_argument("--workers", type=int, default=2, help="parallel simulation processes (default 2)")
+    p.add_argument("--json", action="store_true", help="print the rows as JSON")
+    p.set_defaults(func=run)

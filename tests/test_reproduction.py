@@ -1,0 +1,67 @@
+"""The paper's headline results on the packaged defaults (issue targets; tolerances are the paper-comparison
+tolerances of exufinger.calibrate.TOLERANCE and exufinger.reproduce.SENSITIVITY_TOLERANCE)."""
+
+import json
+import math
+
+import pytest
+
+from exufinger import scenarios
+from exufinger.calibrate import LITERATURE, PAPER_FIG6, stop_state
+from exufinger.params import default_params
+from exufinger.reproduce import PAPER_SENSITIVITY, build_rows, mean_rate_deg_s, onset_times
+
+
+@pytest.fixture(scope="module")
+def all_results(run_cache):
+    return {name: run_cache(name) for name in scenarios.names()}
+
+
+@pytest.fixture(scope="module")
+def rows(all_results):
+    return build_rows(all_results)
+
+
+@pytest.mark.parametrize("joint", ["DIP", "PIP", "MCP"])
+def test_fig6_net_changes_within_5_deg(all_results, joint):
+    st = stop_state(all_results["fig6-passive"])
+    assert abs(st.change_deg[joint] - PAPER_FIG6[joint]) <= 5.0, st.change_deg
+
+
+def test_fig6_stop_time_within_50_ms(all_results):
+    assert abs(stop_state(all_results["fig6-passive"]).t - 0.63) <= 0.05
+
+
+def test_fig6_dip_and_pip_faster_than_mcp_and_start_together(all_results):
+    r = all_results["fig6-passive"]
+    rate = {j: mean_rate_deg_s(r, j) for j in ("MCP", "PIP", "DIP")}
+    assert rate["DIP"] > rate["MCP"] and rate["PIP"] > rate["MCP"], rate
+    on = onset_times(r)
+    assert all(v is not None for v in on.values()), on
+    assert max(on.values()) - min(on.values()) <= 0.05, on
+
+
+@pytest.mark.parametrize("name", list(PAPER_SENSITIVITY))
+def test_sensitivity_sign_and_magnitude(rows, name):
+    row = next(r for r in rows if r.scenario == name)
+    paper = PAPER_SENSITIVITY[name]
+    assert abs(row.model - paper) <= 5.0, (name, row.model, paper)
+    if paper != 0.0:
+        assert math.copysign(1, row.model) == math.copysign(1, paper)
+
+
+def test_rows_cover_every_reported_quantity_and_serialise(rows):
+    scen = {r.scenario for r in rows}
+    assert {"fig5-no-passive", "fig6-passive", "fig7-no-proximal-pulleys", "no-pulleys", "no-pulleys-1x"} <= scen
+    assert set(PAPER_SENSITIVITY) <= scen
+    for r in rows:
+        d = r.to_json()
+        assert set(d) >= {"scenario", "quantity", "paper", "model", "unit", "tolerance", "pass", "fitted"}
+        json.dumps(d)
+        assert d["pass"] in (True, False)
+
+
+def test_packaged_moment_arms_inside_literature_ranges():
+    p = default_params()
+    for (tendon, joint), (lo, hi, source) in LITERATURE.items():
+        assert lo <= p.tendon.get(tendon).moment_arm[joint] <= hi, (tendon, joint, source)
