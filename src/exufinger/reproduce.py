@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from . import scenarios
-from .calibrate import LITERATURE, PAPER_FIG5, PAPER_FIG6, TARGETS, TOLERANCE, stop_state
+from .calibrate import DEFAULT_FIT, LITERATURE, PAPER_FIG5, PAPER_FIG6, TOLERANCE, stop_state
 from .params import JOINTS, Params, default_params, with_overrides
 from .result import Result, write_atomic
 
@@ -53,7 +53,7 @@ class Row:
 
 
 def _fitted(scenario: str) -> str:
-    return "fitted" if scenario in TARGETS else "predicted"
+    return "fitted" if scenario in DEFAULT_FIT else "predicted"
 
 
 def _num_row(scenario, quantity, paper, model, unit, tol, basis, note="") -> Row:
