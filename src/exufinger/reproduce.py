@@ -284,6 +284,17 @@ def report_markdown(rows: list[Row], ambiguity: list[dict[str, Any]], params: Pa
               "|---|---|---|---|---|"]
     for (t, j), (lo, hi, src) in LITERATURE.items():
         lines.append(f"| {t} | {j} | {1e3 * params.tendon.get(t).moment_arm[j]:.2f} | {1e3 * lo:.1f}-{1e3 * hi:.1f} | {src} |")
+    from .geometry import comparison
+
+    lines += ["", "## Segment mass and inertia: Table 1 against the paper's geometric description", "",
+              "Frusta (proximal, middle) and a cylinder (distal) at the paper's 1.1 g/cm^3; the end diameters are "
+              "exufinger's assumption (the paper does not report them).", "",
+              "| segment | mass Table 1 [g] | mass geometry [g] | inertia Table 1 [g cm^2] | inertia geometry [g cm^2] "
+              "| centre of mass model [mm] | centre of mass geometry [mm] |", "|---|---|---|---|---|---|---|"]
+    for g in comparison(params):
+        lines.append(f"| {g['segment']} | {g['mass_table_g']:.2f} | {g['mass_geometry_g']:.2f} | "
+                     f"{g['inertia_table_gcm2']:.2f} | {g['inertia_geometry_gcm2']:.2f} | {g['com_param_mm']:.1f} | "
+                     f"{g['com_geometry_mm']:.1f} |")
     lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures]
     lines += ["", "See docs/REPRODUCTION.md for the assumptions, the calibration and what remains different.", ""]
     return "\n".join(lines)

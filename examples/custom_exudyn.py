@@ -1,0 +1,46 @@
+"""Extend the finger in your own Exudyn script: a soft pad under the fingertip that the finger presses.
+
+The model is built by exufinger, then plain Exudyn items are added to its ``mbs``: a marker at the
+fingertip, a ground marker, and a Cartesian spring-damper that acts only vertically (a soft support
+10 mm below the relaxed fingertip). The run uses exufinger's own stepping and recording.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from exudyn.itemInterface import CartesianSpringDamper, MarkerBodyPosition, ObjectGround
+
+import exufinger as ef
+from exufinger.routing import fingertip
+
+
+def run(stiffness: float = 200.0, show: bool = False) -> ef.Result:
+    """Fig. 6 shortening against a vertical spring [N/m] attached below the fingertip; returns the Result."""
+    params = ef.scenario_params("fig6-passive")
+
+    def add_pad(model: ef.FingerModel) -> None:
+        mbs = model.mbs
+        tip0 = fingertip(params, np.radians(params.initial.angles_deg()))
+        distal = params.segment.distal
+        ground = mbs.AddObject(ObjectGround(referencePosition=[tip0[0], tip0[1] - 0.01, 0.0]))
+        m_ground = mbs.AddMarker(MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
+        m_tip = mbs.AddMarker(MarkerBodyPosition(bodyNumber=model.bodies["distal"],
+                                                 localPosition=[distal.length - distal.com, 0.0, 0.0]))
+        mbs.AddObject(CartesianSpringDamper(markerNumbers=[m_ground, m_tip], stiffness=[0.0, stiffness, 0.0],
+                                            damping=[0.0, 0.5, 0.0], offset=[0.0, 0.01, 0.0]))
+        mbs.Assemble()
+
+    result = ef.run_params(params, "fig6-with-pad", customize=add_pad)
+    if show:
+        import matplotlib.pyplot as plt
+
+        from exufinger.visual import plot_angles
+
+        plot_angles(result)
+        plt.show()
+    return result
+
+
+if __name__ == "__main__":
+    r = run(show=False)
+    print(r.summary())
