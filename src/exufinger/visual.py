@@ -1,0 +1,660 @@
+"""Pictures of the finger: posture drawings, angle plots, animations and Exudyn renderer images.
+
+Drawings use the world frame of :mod:`exufinger.routing` (origin at the MCP centre, x distal along the
+metacarpal, y dorsal), shown in mm. A tendon is drawn where a real tendon runs: straight between its
+guides, wrapping a joint sheave only where it touches it. (Exudyn's reeving system closes the rope
+around each concentric sheave the long way, which gives the constant moment arm; its renderer shows
+those loops.) Removed pulleys stay visible as grey crosses and dashed circles.
+
+The same module holds the reeving geometry as Exudyn computes it (:func:`reeving`), which the
+simulation uses to stop, with a clear message, a posture its sheaves cannot wrap.
+
+matplotlib is imported inside the drawing functions, so that the simulation path (which imports this
+module for :class:`RoutingMonitor`) neither pays for it nor fixes its backend.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .params import JOINTS, SEGMENTS, TENDONS, Params, with_overrides
+from .result import FILE_MODE, Result
+from .routing import PathElement, joint_centres, segment_poses, tendon_path, to_world
+
+TENDON_COLORS = {"FDS": "tab:blue", "FDP": "tab:red"}
+ANGLE_STYLES = {"DIP": "-", "PIP": "-.", "MCP": ":"}
+"""Line style per joint in angle plots, as in the paper's Figs. 5-7."""
+REMOVED_COLOR = "0.55"
+MM = 1e3
+"""Drawings are in mm."""
+
+WRAP_RANGE = (math.pi / 2, 2 * math.pi - math.radians(2.0))
+"""Wrap angles [rad] of a joint sheave inside which a posture is valid. Exudyn measures each arc in
+[0, 2*pi): at 2*pi (hyperextension beyond the guides' margin) the rope length jumps by 2*pi*r. The
+wrap falls by one degree per degree of flexion from about 335 deg at 0 deg (default routing), so a wrap
+below pi/2 means the arc has already wrapped around (or an impossible flexion of about 240 deg)."""
+
+
+class VisualError(RuntimeError):
+    """A picture cannot be made (missing encoder, no display, time outside the run)."""
+
+
+class PathGeometryError(ValueError):
+    """The reeving system cannot be evaluated at this posture; ``where`` names the tendon (and joint)."""
+
+    def __init__(self, message: str, where: str):
+        super().__init__(message)
+        self.where = where
+
+
+# ----------------------------------------------------------------------------------------------
+# reeving geometry (pure; no matplotlib, no Exudyn)
+
+@dataclass(frozen=True)
+class Reeving:
+    """A tendon's rope as Exudyn's reeving system computes it at one posture."""
+
+    length: float
+    """Path length [m]: tangent spans plus arcs."""
+    wraps: dict[str, float]
+    """Wrap angle [rad, in [0, 2*pi)] on each joint sheave of the path, by joint name."""
+
+
+def _world_points(params: Params, angles, path: Sequence[PathElement]) -> list[tuple[float, float]]:
+    poses = segment_poses(params, angles)
+    out = []
+    for el in path:
+        (ox, oy), phi = poses[el.segment]
+        c, s = math.cos(phi), math.sin(phi)
+        x, y = el.position
+        out.append((ox + c * x - s * y, oy + s * x + c * y))
+    return out
+
+
+def _describe(el: PathElement) -> str:
+    if el.kind == "sheave":
+        return f"{el.joint} sheave"
+    return f"{el.kind} on the {el.segment} segment"
+
+
+def _posture(angles) -> str:
+    return "(" + ", ".join(f"{j} {math.degrees(a):.1f}" for j, a in zip(JOINTS, angles)) + " deg)"
+
+
+def _tangent_normal(p0, r0: float, p1, r1: float) -> tuple[float, float] | None:
+    """Left normal of the common tangent running from circle (``p0``, ``r0``) to circle (``p1``, ``r1``),
+    each circle on the rope's left for a positive (signed) radius; None if one lies inside the other."""
+    dx, dy = p1[0] - p0[0], p1[1] - p0[1]
+    d = math.hypot(dx, dy)
+    if d <= abs(r1 - r0):
+        return None
+    a = (r1 - r0) / d
+    b = math.sqrt(1.0 - a * a)
+    ux, uy = dx / d, dy / d
+    return a * ux - b * uy, a * uy + b * ux
+
+
+def reeving(params: Params, tendon: str, angles, path: Sequence[PathElement] | None = None) -> Reeving:
+    """Length and sheave wrap angles of ``tendon`` at joint angles ``angles`` (MCP, PIP, DIP) [rad], by
+    Exudyn's rule: common tangents with each sheave on the left of the rope for axis +z (right for -z),
+    arcs measured about the axis in [0, 2*pi). Raises :class:`PathGeometryError` where it is undefined."""
+    path = list(path) if path is not None else tendon_path(params, tendon)
+    pts = _world_points(params, angles, path)
+    signed_r = [el.axis_z * el.radius for el in path]
+    normals: list[tuple[float, float] | None] = []
+    length = 0.0
+    for i in range(len(path) - 1):
+        if pts[i] == pts[i + 1] and signed_r[i] == signed_r[i + 1] == 0.0:
+            normals.append(None)  # two coincident points: an empty span
+            continue
+        n = _tangent_normal(pts[i], signed_r[i], pts[i + 1], signed_r[i + 1])
+        if n is None:
+            raise PathGeometryError(f"tendon {tendon}: the {_describe(path[i])} and the {_describe(path[i + 1])} "
+                                    f"overlap at the posture {_posture(angles)}", where=tendon)
+        normals.append(n)
+        length += math.sqrt(math.dist(pts[i], pts[i + 1]) ** 2 - (signed_r[i + 1] - signed_r[i]) ** 2)
+    wraps: dict[str, float] = {}
+    for i, el in enumerate(path):
+        if el.radius == 0.0:
+            continue
+        n_in, n_out = normals[i - 1], normals[i]  # a sheave is never first or last
+        ang = el.axis_z * math.atan2(n_in[0] * n_out[1] - n_in[1] * n_out[0], n_in[0] * n_out[0] + n_in[1] * n_out[1])
+        ang %= 2 * math.pi
+        wraps[el.joint] = ang
+        length += el.radius * ang
+    return Reeving(length=length, wraps=wraps)
+
+
+class RoutingMonitor:
+    """Watches successive postures of a run for the fault of the tendon routing: a sheave wrap leaving
+    :data:`WRAP_RANGE`, or jumping between two checks (the rope skipping around a sheave)."""
+
+    def __init__(self, params: Params, paths: Mapping[str, Sequence[PathElement]] | None = None):
+        self.params = params
+        self.paths = {t: list(paths[t]) if paths is not None else tendon_path(params, t) for t in TENDONS}
+        self.last: dict[tuple[str, str], float] = {}
+
+    def check(self, angles) -> tuple[str, str] | None:
+        """None if the posture ``angles`` (MCP, PIP, DIP) [rad] is valid, else (where, what happened).
+        Non-finite angles are not judged: that is a diverged solver, for the caller to report."""
+        if not all(math.isfinite(a) for a in angles):
+            return None
+        lo, hi = WRAP_RANGE
+        wraps: dict[tuple[str, str], float] = {}
+        for tendon in TENDONS:
+            try:
+                r = reeving(self.params, tendon, angles, self.paths[tendon])
+            except PathGeometryError as exc:
+                return exc.where, str(exc)
+            for joint, w in r.wraps.items():
+                prev = self.last.get((tendon, joint))
+                where = f"{tendon}/{joint}"
+                if prev is not None and abs(w - prev) > math.pi:
+                    return where, (f"tendon {tendon}: the rope skipped around its {joint} sheave (wrap "
+                                   f"{math.degrees(prev):.1f} -> {math.degrees(w):.1f} deg): the posture "
+                                   f"{_posture(angles)} left the range the tendon routing can wrap")
+                if not lo <= w <= hi:
+                    return where, (f"tendon {tendon}: the posture {_posture(angles)} is outside the range its "
+                                   f"{joint} sheave can wrap (wrap {math.degrees(w):.1f} deg, valid "
+                                   f"{math.degrees(lo):.0f} to {math.degrees(hi):.0f} deg: hyperextension beyond "
+                                   f"the guide margin)")
+                wraps[(tendon, joint)] = w
+        self.last = wraps
+        return None
+
+
+def _contact_points(p, c, r: float, q, steps_per_rad: float = 8.0) -> list[tuple[float, float]]:
+    """Where a rope from ``p`` to ``q`` touches the circle (``c``, ``r``) on its palmar side (the circle on
+    the rope's left), as a polyline; empty if the straight rope misses the circle."""
+    px, py = p
+    cx, cy = c
+    qx, qy = q
+    dx, dy = qx - px, qy - py
+    seg2 = dx * dx + dy * dy
+    s = 0.0 if seg2 == 0.0 else min(1.0, max(0.0, ((cx - px) * dx + (cy - py) * dy) / seg2))
+    if math.hypot(px + s * dx - cx, py + s * dy - cy) >= r:
+        return []
+    n1 = _tangent_normal(p, 0.0, c, r)
+    n2 = _tangent_normal(c, r, q, 0.0)
+    if n1 is None or n2 is None:
+        return []
+    a1 = math.atan2(-n1[1], -n1[0])
+    sweep = (math.atan2(-n2[1], -n2[0]) - a1) % (2 * math.pi)
+    if sweep > math.pi:
+        return []
+    k = max(2, int(math.ceil(sweep * steps_per_rad)) + 1)
+    return [(cx + r * math.cos(a1 + sweep * f), cy + r * math.sin(a1 + sweep * f)) for f in np.linspace(0.0, 1.0, k)]
+
+
+def tendon_polyline(params: Params, tendon: str, angles, path: Sequence[PathElement] | None = None) -> np.ndarray:
+    """The drawn course of ``tendon`` [m], shape (n, 2), at joint angles ``angles`` (MCP, PIP, DIP) [rad]."""
+    path = list(path) if path is not None else tendon_path(params, tendon)
+    pts = _world_points(params, angles, path)
+    line = [pts[0]]
+    for i in range(1, len(path)):
+        if path[i].radius == 0.0:
+            line.append(pts[i])
+        else:
+            line.extend(_contact_points(line[-1], pts[i], path[i].radius, pts[i + 1]))
+    return np.array(line)
+
+
+# ----------------------------------------------------------------------------------------------
+# drawings
+
+def angles_at(result: Result, t: float | None = None) -> np.ndarray:
+    """Joint angles (MCP, PIP, DIP) [rad] of ``result`` at time ``t`` [s] (interpolated; None: the last sample)."""
+    if t is None:
+        return np.array([float(result[f"theta_{j}"][-1]) for j in JOINTS])
+    return np.array([result.at(f"theta_{j}", t) for j in JOINTS])
+
+
+def _angles_rad(angles) -> np.ndarray:
+    if isinstance(angles, Mapping):
+        angles = [angles[j] for j in JOINTS]
+    a = np.asarray(angles, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"angles must be three finite joint angles (MCP, PIP, DIP) in rad, got {angles!r}")
+    return a
+
+
+def _removed_elements(params: Params) -> dict[str, list[PathElement]]:
+    """Per tendon, the path elements the full routing has and ``params`` removes."""
+    full = with_overrides(params, {f"routing.pulleys.{s}": True for s in SEGMENTS})
+    out = {}
+    for t in TENDONS:
+        present = set(tendon_path(params, t))
+        out[t] = [el for el in tendon_path(full, t) if el not in present]
+    return out
+
+
+def _view_limits(params: Params) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Fixed axis limits [mm] that hold every posture of the finger."""
+    reach = 1e3 * sum(params.segment.phalanx(s).length for s in SEGMENTS[1:])
+    back = 1e3 * max(params.segment.metacarpal.length, params.routing.anchor_distance)
+    return (-back - 6.0, reach + 8.0), (-reach - 8.0, 0.45 * reach)
+
+
+class _PostureArtists:
+    """The matplotlib artists of one finger drawing, created once and moved by :meth:`update`."""
+
+    def __init__(self, ax, params: Params, removed: Mapping[str, list[PathElement]]):
+        from matplotlib.lines import Line2D
+        from matplotlib.patches import Circle
+
+        self.ax, self.params, self.removed = ax, params, removed
+        self.paths = {t: tendon_path(params, t) for t in TENDONS}
+        bone = dict(color="0.78", lw=7, solid_capstyle="round", zorder=1)
+        ax.plot([-MM * params.segment.metacarpal.length, 0.0], [0.0, 0.0], **bone)
+        self.bones = ax.plot([], [], **bone)[0]
+        joint_r = 0.09 * MM * params.segment.proximal.diameter_proximal
+        self.joints = [ax.add_patch(Circle((0.0, 0.0), joint_r, fc="white", ec="0.2", lw=1.2, zorder=4))
+                       for _ in JOINTS]
+        self.ropes, self.elements = {}, []  # elements: (segment, local position, artist)
+        for t in TENDONS:
+            color = TENDON_COLORS[t]
+            self.ropes[t] = ax.plot([], [], color=color, lw=1.6, zorder=3)[0]
+            for el in self.paths[t]:
+                if el.kind == "sheave":
+                    art = ax.add_patch(Circle((0.0, 0.0), MM * el.radius, fill=False, ec=color, lw=0.6, alpha=0.45,
+                                              zorder=2))
+                elif el.kind == "anchor":  # the arrow shows the pull, proximally
+                    art = ax.annotate("", xy=(0.0, 0.0), xytext=(0.0, 0.0), zorder=5,
+                                      arrowprops=dict(arrowstyle="-|>", color=color, lw=1.2))
+                else:
+                    art = ax.plot([], [], "o" if el.kind == "guide" else "D", color=color,
+                                  ms=3 if el.kind == "guide" else 4, zorder=5)[0]
+                self.elements.append((el.segment, el.position, art))
+            for el in removed.get(t, []):
+                if el.kind == "sheave":
+                    art = ax.add_patch(Circle((0.0, 0.0), MM * el.radius, fill=False, ec=REMOVED_COLOR, lw=0.8,
+                                              ls="--", zorder=2))
+                else:
+                    art = ax.plot([], [], "x", color=REMOVED_COLOR, ms=5, mew=1.2, zorder=5)[0]
+                self.elements.append((el.segment, el.position, art))
+        handles = [Line2D([], [], color=TENDON_COLORS[t], lw=1.6, label=t) for t in TENDONS]
+        if any(removed.values()):
+            handles.append(Line2D([], [], color=REMOVED_COLOR, marker="x", ls="--", lw=0.8, label="removed pulley"))
+        ax.legend(handles=handles, loc="upper right", fontsize=8, frameon=False)
+        xlim, ylim = _view_limits(params)
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [mm] (distal)")
+        ax.set_ylabel("y [mm] (dorsal)")
+
+    def update(self, angles: np.ndarray, slack: Mapping[str, bool] | None = None) -> None:
+        """Move everything to joint angles ``angles`` (MCP, PIP, DIP) [rad]; ``slack`` tendons dashed."""
+        poses = segment_poses(self.params, angles)
+        centres = joint_centres(self.params, angles) * MM
+        self.bones.set_data(centres[:, 0], centres[:, 1])
+        for k, circle in enumerate(self.joints):
+            circle.set_center(centres[k])
+        for t in TENDONS:
+            line = tendon_polyline(self.params, t, angles, self.paths[t]) * MM
+            self.ropes[t].set_data(line[:, 0], line[:, 1])
+            self.ropes[t].set_linestyle("--" if slack and slack.get(t) else "-")
+        for segment, position, art in self.elements:
+            x, y = to_world(poses[segment], position) * MM
+            if hasattr(art, "set_center"):
+                art.set_center((x, y))
+            elif hasattr(art, "xyann"):
+                art.xy, art.xyann = (x - 7.0, y), (x, y)
+            else:
+                art.set_data([x], [y])
+
+
+def draw_posture(result_or_params: Result | Params, angles, ax=None, *, slack: Mapping[str, bool] | None = None):
+    """Draw the finger at joint angles ``angles`` [rad]: (MCP, PIP, DIP) or a mapping by joint name.
+
+    Segments, joint circles, each tendon's course with its guides, sheaves, anchor (arrow: pull
+    direction) and insertion; removed pulleys in grey. ``slack``: tendons to draw dashed. Returns the
+    matplotlib Axes (a new figure if ``ax`` is None); axes in mm.
+    """
+    import matplotlib.pyplot as plt
+
+    params = result_or_params.params if isinstance(result_or_params, Result) else result_or_params
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4.5))
+    _PostureArtists(ax, params, _removed_elements(params)).update(_angles_rad(angles), slack)
+    return ax
+
+
+def plot_angles(result: Result, ax=None, *, color: str = "k", label: str | None = None):
+    """Joint flexion [deg] against time [s] in the paper's style (DIP solid, PIP dash-dot, MCP dotted).
+
+    ``label`` prefixes the legend entries (to overlay several runs, each with its ``color``). Returns
+    the matplotlib Axes (a new figure if ``ax`` is None).
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4))
+    for j in ("DIP", "PIP", "MCP"):
+        ax.plot(result.time, result[f"theta_{j}_deg"], ls=ANGLE_STYLES[j], color=color, lw=1.5,
+                label=f"{label} {j}" if label else j)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("joint flexion [deg]")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return ax
+
+
+# ----------------------------------------------------------------------------------------------
+# animation
+
+ANIMATION_FORMATS = (".gif", ".mp4")
+
+
+def _replace_atomically(out: Path, write) -> Path:
+    """Call ``write(tmp_path)`` for a temporary file beside ``out`` (same suffix), then move it into place."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=out.suffix)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.chmod(tmp, FILE_MODE)
+        os.replace(tmp, out)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return out
+
+
+def animation_writer(out_path: str | Path, fps: float):
+    """The matplotlib writer for ``out_path``: pillow for .gif, ffmpeg for .mp4 (VisualError if absent)."""
+    from matplotlib import animation
+
+    suffix = Path(out_path).suffix.lower()
+    if suffix == ".gif":
+        return animation.PillowWriter(fps=fps)
+    if suffix == ".mp4":
+        if not animation.writers.is_available("ffmpeg"):
+            raise VisualError(f"{out_path}: writing MP4 needs ffmpeg, which is not installed here; write a .gif instead")
+        return animation.FFMpegWriter(fps=fps)
+    raise VisualError(f"{out_path}: unsupported animation format {suffix or '(none)'!r} (allowed: .gif, .mp4)")
+
+
+def frame_times(result: Result, fps: float, slowdown: float) -> np.ndarray:
+    """Simulation times [s] of the frames: ``fps`` frames per second of video, ``slowdown`` x slower than real time."""
+    t0, t1 = float(result.time[0]), result.t_stop
+    dt = 1.0 / (fps * slowdown)
+    times = t0 + dt * np.arange(int(math.floor((t1 - t0) / dt + 1e-9)) + 1)
+    if t1 - times[-1] > 1e-9:
+        times = np.append(times, t1)
+    return times
+
+
+def animate(result: Result, out_path: str | Path, fps: float = 15.0, slowdown: float = 8.0, dpi: int = 80,
+            show_progress: bool = False) -> Path:
+    """Write an animation of ``result`` to ``out_path`` (.gif with pillow, .mp4 with ffmpeg): the finger
+    (left) with time stamp and joint angles, and the angle traces with a cursor (right).
+
+    ``fps`` [1/s] frames per second of video; ``slowdown``: video seconds per simulated second (the
+    paper's motions last about half a second). Written to a temporary file and moved into place.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation
+
+    from .progress import Progress
+
+    if not (math.isfinite(fps) and fps > 0 and math.isfinite(slowdown) and slowdown > 0):
+        raise ValueError(f"fps = {fps!r} and slowdown = {slowdown!r} must be positive finite numbers")
+    writer = animation_writer(out_path, fps)
+    times = frame_times(result, fps, slowdown)
+    theta = {j: result[f"theta_{j}"] for j in JOINTS}
+    slack = {t: result[f"slack_{t}"] for t in TENDONS if f"slack_{t}" in result.signals}
+
+    fig, (ax_f, ax_a) = plt.subplots(1, 2, figsize=(10, 4.4), gridspec_kw={"width_ratios": [1.25, 1]})
+    finger = _PostureArtists(ax_f, result.params, _removed_elements(result.params))
+    stamp = ax_f.text(0.02, 0.98, "", transform=ax_f.transAxes, va="top", fontsize=10)
+    readout = ax_f.text(0.02, 0.91, "", transform=ax_f.transAxes, va="top", fontsize=8, family="monospace")
+    plot_angles(result, ax=ax_a)
+    ax_a.set_title(result.scenario, fontsize=10)
+    cursor = ax_a.axvline(times[0], color="0.4", lw=0.8)
+    dots = ax_a.plot([], [], "o", color="k", ms=4)[0]
+    fig.tight_layout()
+
+    def frame(k: int) -> None:
+        t = float(times[k])
+        angles = np.array([np.interp(t, result.time, theta[j]) for j in JOINTS])
+        finger.update(angles, {tn: bool(np.interp(t, result.time, s) > 0.5) for tn, s in slack.items()})
+        stamp.set_text(f"t = {t:.3f} s")
+        readout.set_text("   ".join(f"{j} {math.degrees(a):5.1f}°" for j, a in zip(JOINTS, angles)))
+        cursor.set_xdata([t, t])
+        dots.set_data([t] * 3, np.degrees(angles))
+
+    anim = FuncAnimation(fig, frame, frames=len(times), blit=False)
+    bar = Progress(len(times), f"animate {result.scenario}", force=show_progress)
+    try:
+        return _replace_atomically(Path(out_path), lambda tmp: anim.save(
+            tmp, writer=writer, dpi=dpi, progress_callback=lambda i, n: bar.update()))
+    finally:
+        bar.close()
+        plt.close(fig)
+
+
+# ----------------------------------------------------------------------------------------------
+# Exudyn's renderer
+
+def pose_model(model, angles, t: float = 0.0, shortening: Mapping[str, float] | None = None) -> None:
+    """Put ``model``'s state (current and visualization: what Exudyn's renderer draws) at joint angles
+    ``angles`` (MCP, PIP, DIP) [rad], time ``t`` [s] and rope-end shortening [m] per tendon (0 if None).
+    For pictures of a model that is not simulated further."""
+    import exudyn as exu
+
+    mbs = model.mbs
+    q = np.array(mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Initial))
+    poses = segment_poses(model.params, _angles_rad(angles))
+    for s in SEGMENTS[1:]:
+        ref = mbs.GetNodeParameter(model.nodes[s], "referenceCoordinates")
+        com = to_world(poses[s], (model.params.segment.phalanx(s).com, 0.0))
+        i = mbs.GetNodeODE2Index(model.nodes[s])
+        q[i:i + 3] = [com[0] - ref[0], com[1] - ref[1], poses[s][1] - ref[2]]
+    for tn in TENDONS:
+        q[mbs.GetNodeODE2Index(model.rope_nodes[tn])] = (shortening or {}).get(tn, 0.0)
+    for config in (exu.ConfigurationType.Current, exu.ConfigurationType.Visualization):
+        mbs.systemData.SetODE2Coordinates(q.tolist(), configuration=config)
+        mbs.systemData.SetTime(t, configurationType=config)
+
+
+def _renderer_settings(model, size: tuple[int, int]) -> None:
+    vs = model.SC.visualizationSettings
+    vs.view0.window.renderWindowSize = [int(size[0]), int(size[1])]
+    vs.raytracer.numberOfThreads = 2
+    vs.view0.scene.drawWorldBasis = False
+    vs.view0.scene.drawCoordinateSystem = 0
+    vs.general.showSolverInformation = False
+    vs.nodes.show = False
+    vs.markers.show = False
+    vs.loads.show = False
+
+
+def _posed_model(result: Result, t: float | None):
+    from .model import build_model
+
+    t_run = result.t_stop if t is None else float(t)
+    t0 = float(result.time[0])
+    if not (math.isfinite(t_run) and t0 - 1e-12 <= t_run <= result.t_stop + 1e-12):
+        raise VisualError(f"time = {t_run!r} s: outside the run (allowed [{t0:g}, {result.t_stop:g}] s)")
+    model = build_model(result.params)
+    shortening = {tn: result.at(f"shortening_{tn}", t_run) for tn in TENDONS if f"shortening_{tn}" in result.signals}
+    pose_model(model, angles_at(result, t_run), t_run, shortening)
+    return model
+
+
+def render_image(result: Result, time: float | None = None, size: tuple[int, int] = (800, 600)) -> np.ndarray:
+    """An RGB image (height, width, 3) of ``result`` at ``time`` [s] (None: the end) from Exudyn's own
+    renderer, with its software raytracer: no display or OpenGL needed."""
+    model = _posed_model(result, time)
+    _renderer_settings(model, size)
+    model.SC.renderer.ZoomAll()
+    return np.asarray(model.SC.renderer.RedrawAndGetImage(useRaytracer=True))
+
+
+def render(result: Result, out_path: str | Path, time: float | None = None, size: tuple[int, int] = (800, 600)) -> Path:
+    """Write :func:`render_image` of ``result`` at ``time`` [s] to the PNG file ``out_path`` (atomically)."""
+    import matplotlib.image
+
+    if Path(out_path).suffix.lower() != ".png":
+        raise VisualError(f"{out_path}: the image is written as PNG; give a .png file name")
+    image = render_image(result, time, size)
+    return _replace_atomically(Path(out_path), lambda tmp: matplotlib.image.imsave(tmp, image, format="png"))
+
+
+def display_available() -> bool:
+    """Whether a window can be opened (on Linux: an X11 or Wayland display is set)."""
+    if sys.platform.startswith("linux"):
+        return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return True
+
+
+def show_interactive(result: Result, time: float | None = None) -> None:
+    """Open ``result`` at ``time`` [s] in Exudyn's interactive renderer and wait until its window is closed.
+
+    Raises :class:`VisualError` when there is no display: Exudyn's renderer would end the process.
+    """
+    if not display_available():
+        raise VisualError("no display (DISPLAY / WAYLAND_DISPLAY not set): Exudyn's interactive renderer needs "
+                          "one; use `exufinger render` for a headless image")
+    model = _posed_model(result, time)
+    _renderer_settings(model, (1024, 768))
+    model.SC.renderer.Start()
+    model.SC.renderer.DoIdleTasks()
+    model.SC.renderer.Stop()
+
+
+# ----------------------------------------------------------------------------------------------
+# command line
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a positive finite number")
+    return v
+
+
+def _non_negative(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite time >= 0 s")
+    return v
+
+
+def _dpi(text: str) -> int:
+    if not (text.isdigit() and 20 <= int(text) <= 400):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number from 20 to 400")
+    return int(text)
+
+
+def _size(text: str) -> tuple[int, int]:
+    w, sep, h = text.lower().partition("x")
+    if not (sep and w.isdigit() and h.isdigit() and 16 <= int(w) <= 4096 and 16 <= int(h) <= 4096):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected WIDTHxHEIGHT in pixels, each 16 to 4096, e.g. 800x600")
+    return int(w), int(h)
+
+
+def _run_for_picture(args: argparse.Namespace) -> Result:
+    from .cli import base_params, overrides_of
+    from .simulate import run_params, scenario_params
+
+    params = scenario_params(args.scenario, base_params(args), overrides_of(args))
+    return run_params(params, args.scenario)
+
+
+def _out_path(args: argparse.Namespace, default_suffix: str) -> Path:
+    from .cli import _check_writable
+
+    out = Path(args.out) if args.out else Path(f"{args.scenario}{default_suffix}")
+    _check_writable(out.parent if str(out.parent) else Path("."))
+    return out
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    from .cli import CliError
+
+    out = _out_path(args, ".gif")
+    try:
+        animation_writer(out, args.fps)
+    except VisualError as exc:
+        raise CliError(str(exc)) from None
+    result = _run_for_picture(args)
+    try:
+        animate(result, out, fps=args.fps, slowdown=args.slowdown, dpi=args.dpi, show_progress=args.progress)
+    except VisualError as exc:
+        raise CliError(str(exc)) from None
+    print(f"{args.scenario}: wrote {out} ({len(frame_times(result, args.fps, args.slowdown))} frames, "
+          f"t = 0 to {result.t_stop:.3f} s, {result.stop_reason})")
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from .cli import CliError
+
+    if args.interactive and not display_available():
+        raise CliError("no display (DISPLAY / WAYLAND_DISPLAY not set): --interactive needs one; "
+                       "drop --interactive for a headless PNG")
+    out = None if args.interactive else _out_path(args, ".png")
+    if out is not None and out.suffix.lower() != ".png":
+        raise CliError(f"--out {out}: the image is written as PNG; give a .png file name")
+    result = _run_for_picture(args)
+    t = args.time
+    if t is not None and t > result.t_stop + 1e-9:
+        raise CliError(f"--time {t:g}: the run stopped at t = {result.t_stop:.4f} s ({result.stop_reason}); "
+                       f"allowed [0, {result.t_stop:.4f}] s")
+    try:
+        if args.interactive:
+            show_interactive(result, t)
+            return 0
+        render(result, out, time=t, size=args.size)
+    except VisualError as exc:
+        raise CliError(str(exc)) from None
+    print(f"{args.scenario}: wrote {out} (t = {result.t_stop if t is None else t:.4f} s)")
+    return 0
+
+
+def add_commands(subparsers: Any, common: argparse.ArgumentParser) -> None:
+    """``exufinger animate`` and ``exufinger render``."""
+    p = subparsers.add_parser(
+        "animate", parents=[common], help="animate a scenario (GIF, or MP4 where ffmpeg is installed)",
+        description="Simulate a scenario and write an animation of the finger (segments, joint circles, tendon "
+                    "courses, removed pulleys in grey, time stamp and joint angles) beside its angle traces.")
+    p.add_argument("scenario", help="scenario name (see `exufinger list`)")
+    p.add_argument("--out", metavar="FILE", help="FILE.gif (pillow) or FILE.mp4 (ffmpeg); default SCENARIO.gif "
+                                                 "in the current directory")
+    p.add_argument("--fps", type=_positive, default=15.0, help="video frames per second (default 15)")
+    p.add_argument("--slowdown", type=_positive, default=8.0,
+                   help="video seconds per simulated second (default 8)")
+    p.add_argument("--dpi", type=_dpi, default=80, help="resolution, 20 to 400 (default 80: 800 x 352 pixels)")
+    p.add_argument("--progress", action="store_true", help="show progress even when stderr is not a terminal")
+    p.set_defaults(func=cmd_animate)
+
+    p = subparsers.add_parser(
+        "render", parents=[common], help="image of a scenario from Exudyn's own renderer (headless)",
+        description="Simulate a scenario and render the Exudyn model (bones, joints, tendon ropes) at one time "
+                    "with Exudyn's software raytracer, which needs no display. --interactive opens Exudyn's "
+                    "interactive renderer instead, where a display exists.")
+    p.add_argument("scenario", help="scenario name (see `exufinger list`)")
+    p.add_argument("--time", type=_non_negative, default=None, metavar="T",
+                   help="time [s] of the image (default: the end of the run)")
+    p.add_argument("--out", metavar="FILE.png", help="output PNG; default SCENARIO.png in the current directory")
+    p.add_argument("--size", type=_size, default=(800, 600), metavar="WxH", help="image size in pixels (default 800x600)")
+    p.add_argument("--interactive", action="store_true", help="open Exudyn's interactive renderer (needs a display)")
+    p.set_defaults(func=cmd_render)
