@@ -91,7 +91,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         result = run_params(params, args.scenario)
     except SimulationError as exc:
         if args.out and exc.partial is not None:
-            exc.partial.to_csv(Path(args.out) / f"{args.scenario}.partial.csv")
+            partial = exc.partial.to_csv(Path(args.out) / f"{args.scenario}.partial.csv")
+            exc.args = (f"{exc}; partial result written to {partial}",)
+        elif exc.partial is not None:
+            exc.args = (f"{exc} (--out DIR keeps the partial result)",)
         raise
     if args.out:
         out = Path(args.out)
@@ -150,8 +153,19 @@ def _check_writable(out: Path) -> None:
         raise CliError(f"output directory {out}: not writable ({exc.strerror or exc})") from None
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line (and exit 2), like every other input error."""
+
+    def error(self, message: str):
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="exufinger",
         description="Index-finger model of Kamper, Hornby & Rymer (2002) in Exudyn: FDS and FDP ropes shortened "
                     "at constant speed (FDS 3.4 cm/s, FDP 20%% faster, 0.3 mm slack), passive joint torques "
@@ -203,20 +217,30 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return func(args)
     except ParameterError as exc:
-        print(f"exufinger: error: {exc}", file=sys.stderr)
+        print(f"exufinger: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_INPUT
     except scenarios.UnknownScenario as exc:
-        print(f"exufinger: error: {exc}", file=sys.stderr)
+        print(f"exufinger: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_INPUT
     except CliError as exc:
-        print(f"exufinger: error: {exc}", file=sys.stderr)
+        print(f"exufinger: error: {_one_line(exc)}", file=sys.stderr)
         return exc.code
     except SimulationError as exc:
-        print(f"exufinger: simulation error: {exc}", file=sys.stderr)
+        print(f"exufinger: simulation error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_SIMULATION
     except BrokenPipeError:
         return 0
+    except OSError as exc:  # e.g. the disk filled up while writing a result
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"exufinger: error: {where}{exc.strerror or _one_line(exc)}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("exufinger: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # run the package's module, not this __main__ copy: plug-ins raise exufinger.cli.CliError
+    from exufinger.cli import main as package_main
+
+    sys.exit(package_main())

@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, field
 
 import exudyn as exu
+import exudyn.graphics as graphics
 import numpy as np
 from exudyn.itemInterface import (
     CoordinateConstraint,
@@ -24,19 +25,25 @@ from exudyn.itemInterface import (
     NodeRigidBody2D,
     ObjectConnectorReevingSystemSprings,
     ObjectConnectorTorsionalSpringDamper,
+    ObjectGenericODE2,
     ObjectGround,
     ObjectMass1D,
     ObjectRigidBody2D,
     RevoluteJoint2D,
+    VCoordinateConstraint,
     VObjectConnectorReevingSystemSprings,
     VObjectConnectorTorsionalSpringDamper,
+    VObjectGenericODE2,
+    VObjectGround,
     VObjectMass1D,
     VObjectRigidBody2D,
+    VRevoluteJoint2D,
 )
 
 from . import passive as passive_torque
 from .params import JOINTS, SEGMENTS, TENDONS, Params, validate
 from .routing import PathElement, path_problems, segment_poses, tendon_path, to_world
+from .symbolic_passive import SymbolicDrive, SymbolicPassive
 
 ROPE_COORDINATE_MASS = 1e-3
 """Mass [kg] of each rope's drive coordinate (held by a constraint in length drive; in force drive it is
@@ -77,7 +84,9 @@ class FingerModel:
 
     Item numbers: ``nodes``/``bodies`` per phalanx name, ``springs`` (passive-torque connectors) and
     ``joints`` per joint name, ``ropes`` (reeving systems), ``rope_nodes`` (drive coordinates),
-    ``rope_constraints`` (length drive) and ``rope_loads`` (force drive) per tendon name.
+    ``rope_constraints`` (length drive) and ``rope_loads`` (force drive) per tendon name. With
+    ``simulation.user_functions = "symbolic"`` every joint's ``springs`` entry is the one ObjectGenericODE2
+    that applies all passive torques, and ``symbolic_passive``/``symbolic_drive`` hold the recorded functions.
     """
 
     params: Params
@@ -97,6 +106,8 @@ class FingerModel:
     """Path length of each tendon at t = 0 [m]."""
     reference_phi: dict[str, float]
     history: "History"
+    symbolic_passive: SymbolicPassive | None = None
+    symbolic_drive: SymbolicDrive | None = None
 
     # -- state access ------------------------------------------------------------------------
     def _phi(self) -> tuple[np.ndarray, np.ndarray]:
@@ -180,6 +191,22 @@ class History:
         return (1 - w) * self.values[k - 1] + w * self.values[k]
 
 
+BONE_COLOR = [0.93, 0.89, 0.78, 1.0]
+JOINT_COLOR = [0.35, 0.35, 0.35, 1.0]
+ROPE_COLORS = {"FDS": [0.12, 0.47, 0.71, 1.0], "FDP": [0.84, 0.15, 0.16, 1.0]}
+"""Renderer colours; the ropes match exufinger.visual.TENDON_COLORS (matplotlib tab:blue, tab:red)."""
+
+
+def _bone_graphics(x0: float, x1: float, radius: float, joint: bool) -> list:
+    """Exudyn graphics of a bone along local x from ``x0`` to ``x1`` [m], with a joint disc at ``x0``.
+    Static graphics data: drawn only by a renderer, no cost per step."""
+    gfx = [graphics.Cylinder(pAxis=[x0, 0.0, 0.0], vAxis=[x1 - x0, 0.0, 0.0], radius=radius, color=BONE_COLOR)]
+    if joint:
+        gfx.append(graphics.Cylinder(pAxis=[x0, 0.0, -1.5 * radius], vAxis=[0.0, 0.0, 3.0 * radius],
+                                     radius=1.4 * radius, color=JOINT_COLOR, nTiles=24))
+    return gfx
+
+
 def _rigid_marker(mbs, body: int, local) -> int:
     return mbs.AddMarker(MarkerBodyRigid(bodyNumber=body, localPosition=[local[0], local[1], 0.0]))
 
@@ -199,7 +226,9 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
     mbs = SC.AddSystem()
     theta0 = np.radians(params.initial.angles_deg())
     poses = segment_poses(params, theta0)
-    ground = mbs.AddObject(ObjectGround())
+    bone_radius = {s: 0.25 * params.segment.phalanx(s).diameter_proximal for s in SEGMENTS[1:]}
+    ground = mbs.AddObject(ObjectGround(visualization=VObjectGround(graphicsData=_bone_graphics(
+        -params.segment.metacarpal.length, 0.0, bone_radius["proximal"], joint=False))))
     segment_body = {"metacarpal": ground}
     nodes, bodies, reference_phi = {}, {}, {}
     for s in SEGMENTS[1:]:
@@ -208,7 +237,8 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
         phi = poses[s][1]
         nodes[s] = mbs.AddNode(NodeRigidBody2D(referenceCoordinates=[com[0], com[1], phi]))
         bodies[s] = mbs.AddObject(ObjectRigidBody2D(nodeNumber=nodes[s], mass=seg.mass, inertia=seg.inertia,
-                                                    visualization=VObjectRigidBody2D(show=False)))
+                                                    visualization=VObjectRigidBody2D(graphicsData=_bone_graphics(
+                                                        -seg.com, seg.length - seg.com, bone_radius[s], joint=True))))
         segment_body[s] = bodies[s]
         reference_phi[s] = phi
 
@@ -227,16 +257,20 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
         m0 = _rigid_marker(mbs, segment_body[prox], local(prox, centre_prox))
         m1 = _rigid_marker(mbs, segment_body[dist], local(dist, (0.0, 0.0)))
         joint_markers[j] = (m0, m1)
-        joints[j] = mbs.AddObject(RevoluteJoint2D(markerNumbers=[m0, m1]))
+        joints[j] = mbs.AddObject(RevoluteJoint2D(markerNumbers=[m0, m1], visualization=VRevoluteJoint2D(show=False)))
 
+    sym_passive = None
     if params.passive.enabled:
-        springs = _add_passive_torques(mbs, params, joint_markers, history)
+        if params.simulation.user_functions == "symbolic":
+            sym_passive = SymbolicPassive(params.passive, [reference_phi[s] for s in SEGMENTS[1:]], theta0)
+        springs = _add_passive_torques(mbs, params, joint_markers, history, nodes, sym_passive)
 
     # tendons
     ground_node = mbs.AddNode(NodePointGround())
     ground_coord = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=ground_node, coordinate=0))
     ropes, rope_nodes, rope_constraints, rope_loads, paths = {}, {}, {}, {}, {}
     model_drive = Drive(mode=drive)
+    sym_drive = SymbolicDrive() if params.simulation.user_functions == "symbolic" else None
     for tname in TENDONS:
         path = tendon_path(params, tname)
         paths[tname] = path
@@ -251,11 +285,19 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
         coord = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=rope_nodes[tname], coordinate=0))
         mbs.AddObject(ObjectMass1D(nodeNumber=rope_nodes[tname], mass=ROPE_COORDINATE_MASS,
                                    visualization=VObjectMass1D(show=False)))
-        if drive == "length":
+        if drive == "length" and sym_drive is not None:
+            rope_constraints[tname] = mbs.AddObject(CoordinateConstraint(
+                markerNumbers=[ground_coord, coord], visualization=VCoordinateConstraint(show=False)))
+            sym_drive.bind_length(mbs, rope_constraints[tname], tname)
+        elif drive == "length":
             rope_constraints[tname] = mbs.AddObject(CoordinateConstraint(
                 markerNumbers=[ground_coord, coord],
                 offsetUserFunction=lambda mbs_, t, item, lOffset, tn=tname: model_drive.shortening(tn, t),
-                offsetUserFunction_t=lambda mbs_, t, item, lOffset, tn=tname: model_drive.shortening_rate(tn, t)))
+                offsetUserFunction_t=lambda mbs_, t, item, lOffset, tn=tname: model_drive.shortening_rate(tn, t),
+                visualization=VCoordinateConstraint(show=False)))
+        elif sym_drive is not None:
+            rope_loads[tname] = mbs.AddLoad(LoadCoordinate(markerNumber=coord, load=0.0))
+            sym_drive.bind_force(mbs, rope_loads[tname], tname)
         else:
             rope_loads[tname] = mbs.AddLoad(LoadCoordinate(
                 markerNumber=coord, load=0.0,
@@ -265,7 +307,7 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
             stiffnessPerLength=params.rope.axial_stiffness, dampingPerLength=params.rope.axial_damping,
             regularizationForce=params.rope.regularization_force, referenceLength=1.0,
             sheavesAxes=axes, sheavesRadii=radii,
-            visualization=VObjectConnectorReevingSystemSprings(show=True, ropeRadius=0.0004)))
+            visualization=VObjectConnectorReevingSystemSprings(show=True, ropeRadius=0.0004, color=ROPE_COLORS[tname])))
 
     mbs.Assemble()
     initial_length = {}
@@ -277,11 +319,16 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
     return FingerModel(params=params, SC=SC, mbs=mbs, drive=model_drive, nodes=nodes, bodies=bodies,
                        joints=joints, springs=springs, ropes=ropes, rope_nodes=rope_nodes,
                        rope_constraints=rope_constraints, rope_loads=rope_loads, paths=paths,
-                       initial_path_length=initial_length, reference_phi=reference_phi, history=history)
+                       initial_path_length=initial_length, reference_phi=reference_phi, history=history,
+                       symbolic_passive=sym_passive, symbolic_drive=sym_drive)
 
 
-def _add_passive_torques(mbs, params: Params, joint_markers, history: History) -> dict[str, int]:
-    """One torsional connector per joint whose user function is eq. (1) (see exufinger.passive)."""
+def _add_passive_torques(mbs, params: Params, joint_markers, history: History, nodes,
+                         symbolic: SymbolicPassive | None = None) -> dict[str, int]:
+    """One torsional connector per joint whose user function is eq. (1) (see exufinger.passive), or with
+    ``symbolic`` the symbolic variant of exufinger.symbolic_passive."""
+    if symbolic is not None:
+        return _add_symbolic_passive_torques(mbs, nodes, symbolic)
     pas = params.passive
     springs: dict[str, int] = {}
     # the relative reading needs the proximal joint's angle; connectors are created MCP first and the
@@ -299,6 +346,23 @@ def _add_passive_torques(mbs, params: Params, joint_markers, history: History) -
             markerNumbers=list(joint_markers[j]), springTorqueUserFunction=uf,
             visualization=VObjectConnectorTorsionalSpringDamper(show=False)))
     return springs
+
+
+def _add_symbolic_passive_torques(mbs, nodes, symbolic: SymbolicPassive) -> dict[str, int]:
+    """One ObjectGenericODE2 over three one-coordinate nodes held equal to the phalanx rotations by
+    constraints; its symbolic force function applies eq. (1) of all joints (see exufinger.symbolic_passive)."""
+    rotation_nodes = []
+    for s in SEGMENTS[1:]:
+        node = mbs.AddNode(NodeGenericODE2(referenceCoordinates=[0.0], initialCoordinates=[0.0],
+                                           initialCoordinates_t=[0.0], numberOfODE2Coordinates=1))
+        phi = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nodes[s], coordinate=2))
+        copy = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=0))
+        mbs.AddObject(CoordinateConstraint(markerNumbers=[phi, copy], visualization=VCoordinateConstraint(show=False)))
+        rotation_nodes.append(node)
+    torques = mbs.AddObject(ObjectGenericODE2(nodeNumbers=rotation_nodes, massMatrix=np.zeros((3, 3)),
+                                              visualization=VObjectGenericODE2(show=False)))
+    symbolic.bind(mbs, torques)
+    return {j: torques for j in JOINTS}
 
 
 def _passive_user_function(i, relative, prox_spring, static, stiff, B, scale, sign, history):
@@ -340,17 +404,27 @@ class Stepper:
         self.h = p.step
         self.t = 0.0
         history = model.history
+        sd = mbs.systemData
+        start = exu.ConfigurationType.StartOfStep
+        rotation = [mbs.GetNodeODE2Index(model.nodes[s]) + 2 for s in SEGMENTS[1:]]
+        ref = [model.reference_phi[s] for s in SEGMENTS[1:]]
+        symbolic = model.symbolic_passive
 
         def pre_step(mbs_, t):
+            # one Python call per step: record the state this step starts from (where the previous step
+            # ended; the same numbers as FingerModel.joint_state), then look up t - delay for the coming step
+            q = sd.GetODE2Coordinates(start)
+            p0, p1, p2 = ref[0] + q[rotation[0]], ref[1] + q[rotation[1]], ref[2] + q[rotation[2]]
+            history.record(sd.GetTime(start), (0.0 - p0, p0 - p1, p1 - p2))
             history.current_delayed = history.delayed(t)
+            if symbolic is not None:
+                symbolic.set_delayed(history.current_delayed)
             return True
 
-        def post_step(mbs_, t):
-            history.record(t, model.joint_state()[0])
-            return True
-
-        mbs.SetPreStepUserFunction(pre_step)
-        mbs.SetPostStepUserFunction(post_step)
+        if model.params.passive.enabled:
+            mbs.SetPreStepUserFunction(pre_step)
+        if model.symbolic_drive is not None:
+            model.symbolic_drive.sync(model.drive)
         self.solver = exu.MainSolverImplicitSecondOrder()
         self.solver.InitializeSolver(mbs, s)
 
@@ -364,10 +438,16 @@ class Stepper:
         it.endTime = self.t + n * self.h
         it.numberOfSteps = n
         it.currentStepSize = self.h
-        ok = self.solver.SolveSteps(self.model.mbs, self.settings)
+        if self.model.symbolic_drive is not None:
+            self.model.symbolic_drive.sync(self.model.drive)
+        try:
+            ok = self.solver.SolveSteps(self.model.mbs, self.settings)
+            detail = "" if ok else self.solver.GetErrorString()
+        except exu.ExudynError as exc:  # e.g. a rope geometry the reeving system cannot evaluate
+            ok, detail = False, str(exc)
         if not ok:
             raise SimulationError(f"solver did not converge between t = {self.t:.6f} s and {it.endTime:.6f} s "
-                                  f"({self.solver.GetErrorString()})", time=self.t)
+                                  f"({' '.join(detail.split())})", time=self.t)
         self.t = it.endTime
 
     def finalize(self) -> None:

@@ -284,6 +284,13 @@ def _is_real(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _finite(v: Any) -> bool:
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer beyond the float range (TOML integers are unbounded here)
+        return False
+
+
 def _check_number(path: str, v: Any, meta: Mapping[str, Any]) -> list[str]:
     lo, hi = meta["range"]
     unit = meta.get("unit", "")
@@ -291,7 +298,7 @@ def _check_number(path: str, v: Any, meta: Mapping[str, Any]) -> list[str]:
     allowed = f"allowed {left}{lo:g}, {hi:g}] {unit}".rstrip()
     if not _is_real(v):
         return [f"{path} = {v!r}: not a number ({allowed})"]
-    if not math.isfinite(v):
+    if not _finite(v):
         return [f"{path} = {v!r}: not finite ({allowed})"]
     if v < lo or v > hi or (meta.get("lo_open") and v == lo):
         return [f"{path} = {v!r}: out of range ({allowed})"]
@@ -309,26 +316,26 @@ def _validate_fields(obj: Any, path: str) -> list[str]:
         elif "choices" in meta:
             if v not in meta["choices"]:
                 problems.append(f"{p} = {v!r}: not one of {', '.join(meta['choices'])}")
-        elif "range" in meta and not isinstance(v, Mapping):
+        elif "range" in meta and not str(f.type).startswith("Mapping"):  # per-joint mappings: see validate()
             problems += _check_number(p, v, meta)
         elif "length" in meta:
             if not isinstance(v, tuple) or len(v) != meta["length"]:
                 problems.append(f"{p} = {v!r}: expected a list of {meta['length']} numbers")
             else:
                 for i, c in enumerate(v):
-                    if not _is_real(c) or not math.isfinite(c):
+                    if not _is_real(c) or not _finite(c):
                         problems.append(f"{p}[{i}] = {c!r}: not a finite number")
         elif f.type in ("bool",) or isinstance(f.default, bool):
             if not isinstance(v, bool):
                 problems.append(f"{p} = {v!r}: expected true or false")
+        elif f.type == "str" and not isinstance(v, str):
+            problems.append(f"{p} = {v!r}: expected a string")
     return problems
 
 
 def validate(params: Params) -> list[str]:
     """All problems of a parameter set, one line each (empty list: valid)."""
     problems = _validate_fields(params, "")
-    if not isinstance(params.passive.enabled, bool):
-        problems.append(f"passive.enabled = {params.passive.enabled!r}: expected true or false")
     for name in SEGMENTS[1:]:
         seg = params.segment.phalanx(name)
         if _is_real(seg.com) and _is_real(seg.length) and seg.com > seg.length:
@@ -361,11 +368,15 @@ def validate(params: Params) -> list[str]:
             if not isinstance(v, bool):
                 problems.append(f"routing.pulleys.{s} = {v!r}: expected true or false")
     sim = params.simulation
-    if _is_real(sim.step) and _is_real(sim.output_interval) and sim.step > 0:
+    if (_is_real(sim.step) and _is_real(sim.output_interval) and _finite(sim.step) and _finite(sim.output_interval)
+            and sim.step > 0):
         ratio = sim.output_interval / sim.step
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
             problems.append(f"simulation.output_interval = {sim.output_interval!r}: must be a whole multiple "
                             f"of simulation.step = {sim.step!r}")
+    if _is_real(sim.output_interval) and _is_real(sim.t_end) and sim.output_interval > sim.t_end:
+        problems.append(f"simulation.output_interval = {sim.output_interval!r}: must not exceed "
+                        f"simulation.t_end = {sim.t_end!r} s")
     return problems
 
 
@@ -396,6 +407,8 @@ def load_params(path: str | Path) -> Params:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ParameterError([f"{path}: cannot read ({exc.strerror or exc})"]) from None
+    except UnicodeDecodeError:
+        raise ParameterError([f"{path}: cannot read (not UTF-8 text)"]) from None
     try:
         data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
     except (ValueError, tomllib.TOMLDecodeError) as exc:
@@ -408,9 +421,10 @@ def load_params(path: str | Path) -> Params:
 def parse_value(text: str) -> Any:
     """A ``--set`` value: TOML syntax (numbers, true/false, strings, [lists], {tables}); bare words as strings."""
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        parsed = tomllib.loads(f"v = {text}")
     except tomllib.TOMLDecodeError:
         return text
+    return parsed["v"] if list(parsed) == ["v"] else text  # "1\nx = 2" is not one value
 
 
 def set_in(data: dict[str, Any], key: str, value: Any) -> None:

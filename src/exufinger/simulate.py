@@ -134,18 +134,18 @@ def run_model(model: FingerModel, scenario: str = "custom") -> Result:
             if any(row[f"theta_{JOINTS[i]}"] >= stop_rad for i in watched):
                 reason = "stop_angle"
                 break
-        if reason == "t_end":
-            for tn in TENDONS:
-                if max(rec.rows[f"tension_{tn}"]) <= SLACK_TENSION:
-                    t_p = params.tendon.get(tn)
-                    raise SimulationError(
-                        f"tendon {tn}: never became taut before the time limit simulation.t_end = {sim.t_end:g} s "
-                        f"(slack {1e3 * t_p.slack:g} mm, shortening speed {t_p.speed:g} m/s)", time=stepper.t, where=tn)
+        # one slack rope in a run cut short is a result (FDS stays slack for a while in Fig. 6); no rope
+        # ever taut means nothing pulled the finger
+        if reason == "t_end" and all(max(rec.rows[f"tension_{tn}"]) <= SLACK_TENSION for tn in TENDONS):
+            ropes = ", ".join(f"{tn} (slack {1e3 * params.tendon.get(tn).slack:g} mm, shortening speed "
+                              f"{params.tendon.get(tn).speed:g} m/s)" for tn in TENDONS)
+            raise SimulationError(f"no tendon became taut before the time limit simulation.t_end = {sim.t_end:g} s: "
+                                  f"{ropes}", time=stepper.t, where=",".join(TENDONS))
     except SimulationError as exc:
         if exc.where is None and rec.time:
-            exc = SimulationError(f"{exc}; {_last_state(rec)}", time=exc.time, where=exc.where)
-        exc.partial = rec.result(scenario, "error", params, {"error": str(exc)})
-        raise exc
+            exc.args = (f"{exc}; {_last_state(rec)}",)
+        exc.partial = rec.result(scenario, "error", params, {"error": str(exc)}) if rec.time else None
+        raise
     finally:
         stepper.finalize()
     return rec.result(scenario, reason, params, {"model": model})

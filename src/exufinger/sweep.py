@@ -1,0 +1,351 @@
+"""``exufinger sweep``: parameter studies over any parameter, run through ``exudyn.processing.ParameterVariation``.
+
+A design is a list of points, each a dict of dotted parameter keys (``tendon.FDS.speed``) and values: a full
+grid (:func:`grid_design`) or random samples (:func:`random_design`, or any list you build, e.g. the
+population study of examples/population.py). ParameterVariation distributes the points' indices over a
+multiprocessing pool (``workers`` > 1), over MPI ranks (``mpi=True``, started as
+``mpiexec -n K python -m mpi4py.futures -m exufinger.cli sweep ... --mpi``: K - 1 workers) or runs them
+in this process. Indices rather than the values go through ParameterVariation so that one design can mix
+numbers, strings and booleans and need not be a grid. Every point is validated before anything runs.
+
+The result is one table, one row per point: the point's values, then the stop time [s], stop reason,
+net change and final angle of each joint [deg], the largest tension of each rope [N] and, for a point whose
+simulation failed, the error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .params import JOINTS, TENDONS, ParameterError, Params, default_params, parse_value
+from .result import write_atomic
+
+SCHEMA = "exufinger-sweep/1"
+
+METRIC_UNITS: dict[str, str] = {
+    "t_stop": "s",
+    "stop_reason": "",
+    **{f"change_{j}_deg": "deg" for j in JOINTS},
+    **{f"final_{j}_deg": "deg" for j in JOINTS},
+    **{f"max_tension_{t}": "N" for t in TENDONS},
+    "error": "",
+}
+"""The columns every sweep row has after the point's own values, with their units."""
+
+
+# ----------------------------------------------------------------------------------------------
+# designs
+
+def linspace_values(lo: float, hi: float, n: int) -> list[float]:
+    """``n`` evenly spaced values from ``lo`` to ``hi`` inclusive."""
+    if n < 1:
+        raise ParameterError([f"grid: number of values must be at least 1, got {n}"])
+    return [float(v) for v in np.linspace(lo, hi, n)]
+
+
+def grid_design(values: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
+    """Every combination of ``values`` (key -> list of values); the first key varies slowest."""
+    keys = list(values)
+    return [dict(zip(keys, combo)) for combo in itertools.product(*(values[k] for k in keys))]
+
+
+def random_design(ranges: Mapping[str, tuple[float, float]], n: int, seed: int = 0) -> list[dict[str, float]]:
+    """``n`` points, each key drawn uniformly from its ``(low, high)`` range (numpy generator ``seed``)."""
+    if n < 1:
+        raise ParameterError([f"random: number of samples must be at least 1, got {n}"])
+    rng = np.random.default_rng(seed)
+    columns = {k: rng.uniform(lo, hi, n) for k, (lo, hi) in ranges.items()}
+    return [{k: float(columns[k][i]) for k in ranges} for i in range(n)]
+
+
+# ----------------------------------------------------------------------------------------------
+# running
+
+def _metrics(result) -> dict[str, Any]:
+    final, change = result.angles_deg(-1), result.change_deg()
+    row: dict[str, Any] = {"t_stop": result.t_stop, "stop_reason": result.stop_reason}
+    row.update({f"change_{j}_deg": change[j] for j in JOINTS})
+    row.update({f"final_{j}_deg": final[j] for j in JOINTS})
+    row.update({f"max_tension_{t}": float(np.max(result[f"tension_{t}"])) for t in TENDONS})
+    row["error"] = ""
+    return row
+
+
+def _failed(message: str) -> dict[str, Any]:
+    row: dict[str, Any] = {k: math.nan for k in METRIC_UNITS}
+    row.update(stop_reason="error", error=message)
+    return row
+
+
+def run_point(task: Mapping[str, Any]) -> dict[str, Any]:
+    """ParameterVariation's parameter function: simulate point ``task['point']`` of the design in
+    ``task['functionData']`` and return its row. Top level so that worker processes can import it."""
+    from .model import SimulationError
+    from .simulate import run_params, scenario_params
+    from .symbolic_passive import release
+
+    data = task["functionData"]
+    index = int(task["point"])
+    point = data["design"][index]
+    row: dict[str, Any] = {"index": index, **point}
+    try:
+        params = scenario_params(data["scenario"], data["base"], {**data["overrides"], **point})
+        result = run_params(params, data["scenario"])
+        row.update(_metrics(result))
+        release(result.meta["model"].mbs)
+    except SimulationError as exc:
+        row.update(_failed(str(exc)))
+    return row
+
+
+@dataclass
+class SweepResult:
+    """The table of a sweep: ``rows`` (one dict per point), the varied ``keys`` and how it ran."""
+
+    scenario: str
+    keys: list[str]
+    rows: list[dict[str, Any]]
+    workers: int
+    backend: str
+    """'serial', 'multiprocessing' or 'mpi'."""
+    wall_time: float
+    """[s] for all simulations, validation excluded."""
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def throughput(self) -> float:
+        """Simulations per second."""
+        return len(self.rows) / self.wall_time if self.wall_time > 0 else math.inf
+
+    def column(self, name: str) -> np.ndarray:
+        return np.array([row[name] for row in self.rows])
+
+    def failed(self) -> list[dict[str, Any]]:
+        return [row for row in self.rows if row["error"]]
+
+    def to_json_dict(self) -> dict[str, Any]:
+        return {"schema": SCHEMA, "scenario": self.scenario, "keys": self.keys, "workers": self.workers,
+                "backend": self.backend, "wall_time_s": round(self.wall_time, 4),
+                "simulations_per_s": round(self.throughput, 4), "units": METRIC_UNITS, **self.meta,
+                "rows": [{k: _json_value(v) for k, v in row.items()} for row in self.rows]}
+
+    def to_json(self, path: str | Path) -> Path:
+        return write_atomic(path, json.dumps(self.to_json_dict(), indent=1) + "\n")
+
+    def to_csv(self, path: str | Path) -> Path:
+        """One row per point: index, the varied keys, then :data:`METRIC_UNITS` (units in the header)."""
+        names = ["index"] + self.keys + list(METRIC_UNITS)
+        header = ",".join(f"{n} [{METRIC_UNITS[n]}]" if METRIC_UNITS.get(n) else n for n in names)
+        lines = [header] + [",".join(_csv_cell(row[n]) for n in names) for row in self.rows]
+        return write_atomic(path, "\n".join(lines) + "\n")
+
+    def plot(self, path: str | Path) -> Path:
+        """Net change of each joint [deg] against each varied key (one panel per key), as PNG."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        keys = self.keys or ["index"]
+        ncols = min(4, len(keys))
+        nrows = math.ceil(len(keys) / ncols)
+        fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.2 * nrows), squeeze=False)
+        for ax in axes.flat[len(keys):]:
+            ax.set_visible(False)
+        for ax, key in zip(axes.flat, keys):
+            x, ticks = _axis_values([row.get(key, row["index"]) for row in self.rows])
+            for j, colour in zip(JOINTS, ("tab:green", "tab:orange", "tab:purple")):
+                ax.plot(x, self.column(f"change_{j}_deg"), "o", ms=3, color=colour, label=j)
+            if ticks is not None:
+                ax.set_xticks(range(len(ticks)), ticks)
+            ax.set_xlabel(key)
+            ax.set_ylabel("net change [deg]")
+            ax.grid(alpha=0.3)
+        axes.flat[0].legend(fontsize=8)
+        fig.suptitle(f"exufinger sweep: {self.scenario} ({len(self.rows)} runs)", fontsize=10)
+        fig.tight_layout()
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
+        os.close(fd)
+        try:
+            fig.savefig(tmp, dpi=120)
+            os.replace(tmp, path)
+        finally:
+            plt.close(fig)
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        return path
+
+    def write(self, out: str | Path) -> list[Path]:
+        """``out``/sweep.csv, sweep.json and sweep.png."""
+        out = Path(out)
+        return [self.to_csv(out / "sweep.csv"), self.to_json(out / "sweep.json"), self.plot(out / "sweep.png")]
+
+
+def _json_value(v: Any) -> Any:
+    if isinstance(v, (float, np.floating)):
+        return None if not math.isfinite(v) else float(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def _csv_cell(v: Any) -> str:
+    if isinstance(v, str):
+        v = " ".join(v.split())
+        return '"' + v.replace('"', "'") + '"' if ("," in v or '"' in v) else v
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (float, np.floating)):
+        return f"{v:.9g}"
+    return str(v)
+
+
+def _axis_values(values: list[Any]) -> tuple[list[float], list[str] | None]:
+    """Numbers as they are; anything else (strings, booleans) as category positions and tick labels."""
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return [float(v) for v in values], None
+    labels = list(dict.fromkeys(str(v) for v in values))
+    return [float(labels.index(str(v))) for v in values], labels
+
+
+def sweep(design: Sequence[Mapping[str, Any]], scenario: str = "fig6-passive", params: Params | None = None,
+          overrides: Mapping[str, Any] | None = None, workers: int = 1, mpi: bool = False,
+          progress: bool = False) -> SweepResult:
+    """Simulate ``scenario`` at every point of ``design`` (dicts of dotted keys; applied on top of
+    ``params`` (packaged defaults if None) and ``overrides``). ``workers`` > 1: a multiprocessing pool of
+    that size; ``mpi``: the MPI pool of ``mpiexec`` (see the module docstring). ``progress``: a progress
+    bar on stderr. Raises :class:`ParameterError` (listing the point) before running if a point is invalid."""
+    from exudyn.processing import ParameterVariation
+
+    from .simulate import scenario_params
+
+    design = [dict(p) for p in design]
+    if not design:
+        raise ParameterError(["sweep: the design has no points"])
+    if workers < 1:
+        raise ParameterError([f"sweep: workers must be at least 1, got {workers}"])
+    base = params if params is not None else default_params()
+    overrides = dict(overrides or {})
+    for i, point in enumerate(design):
+        try:
+            scenario_params(scenario, base, {**overrides, **point})
+        except ParameterError as exc:
+            raise ParameterError([f"sweep point {i} {point}: {p}" for p in exc.problems]) from None
+    keys = list(dict.fromkeys(k for p in design for k in p))
+    data = {"scenario": scenario, "base": base, "overrides": overrides, "design": design}
+    backend = "mpi" if mpi else ("multiprocessing" if workers > 1 else "serial")
+    t0 = time.perf_counter()
+    _, rows = ParameterVariation(run_point, {"point": list(range(len(design)))}, parameterFunctionData=data,
+                                 useMultiProcessing=backend != "serial", numberOfThreads=workers,
+                                 useMPI=mpi, showProgress=progress)
+    wall = time.perf_counter() - t0
+    if mpi:
+        from mpi4py import MPI
+
+        workers = max(1, MPI.COMM_WORLD.Get_size() - 1)
+    return SweepResult(scenario=scenario, keys=keys, rows=list(rows), workers=workers, backend=backend,
+                       wall_time=wall)
+
+
+# ----------------------------------------------------------------------------------------------
+# command line
+
+def parse_grid(item: str) -> tuple[str, list[Any]]:
+    """``KEY=LO:HI:N`` (N evenly spaced numbers) or ``KEY=V1,V2,...`` (TOML values) -> (key, values)."""
+    key, sep, text = item.partition("=")
+    if not sep or not key.strip() or not text.strip():
+        raise ParameterError([f"--grid {item!r}: expected KEY=LO:HI:N or KEY=V1,V2,..."])
+    parts = text.split(":")
+    if len(parts) == 3:
+        lo, hi, n = (parse_value(p.strip()) for p in parts)
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (lo, hi)) or not isinstance(n, int):
+            raise ParameterError([f"--grid {item!r}: LO and HI must be numbers and N an integer"])
+        return key.strip(), linspace_values(lo, hi, n)
+    return key.strip(), [parse_value(v.strip()) for v in text.split(",")]
+
+
+def parse_range(item: str) -> tuple[str, tuple[float, float]]:
+    """``KEY=LO:HI`` -> (key, (lo, hi))."""
+    key, sep, text = item.partition("=")
+    parts = text.split(":")
+    values = [parse_value(p.strip()) for p in parts]
+    if not sep or not key.strip() or len(values) != 2 or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in values) or values[0] > values[1]:
+        raise ParameterError([f"--random {item!r}: expected KEY=LO:HI with numbers LO <= HI"])
+    return key.strip(), (float(values[0]), float(values[1]))
+
+
+def _summary_lines(res: SweepResult) -> list[str]:
+    lines = [f"{res.scenario}: {len(res.rows)} runs on {res.workers} worker(s) ({res.backend}) in "
+             f"{res.wall_time:.1f} s, {res.throughput:.2f} simulations/s, {len(res.failed())} failed"]
+    ok = [r for r in res.rows if not r["error"]]
+    for j in JOINTS:
+        v = np.array([r[f"change_{j}_deg"] for r in ok])
+        if v.size:
+            lines.append(f"  net change {j}: mean {v.mean():7.2f} deg, min {v.min():7.2f}, max {v.max():7.2f}")
+    return lines
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .cli import CliError, _check_writable, base_params, overrides_of, print_json
+
+    if args.grid and args.random:
+        raise CliError("use either --grid or --random, not both")
+    if args.grid:
+        design = grid_design(dict(parse_grid(g) for g in args.grid))
+    elif args.random:
+        design = random_design(dict(parse_range(r) for r in args.random), args.samples, args.seed)
+    else:
+        raise CliError("nothing to vary: give --grid KEY=LO:HI:N (or KEY=V1,V2,...) or --random KEY=LO:HI")
+    _check_writable(Path(args.out))
+    show = args.progress or sys.stderr.isatty()
+    res = sweep(design, args.scenario, base_params(args), overrides_of(args), workers=args.workers,
+                mpi=args.mpi, progress=show)
+    paths = res.write(args.out)
+    if args.json:
+        print_json(res.to_json_dict())
+    else:
+        for line in _summary_lines(res):
+            print(line)
+        print("  wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def add_commands(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    p = subparsers.add_parser(
+        "sweep", parents=[common], help="parameter study over any parameter (grid or random), in parallel",
+        description="Simulate a scenario for every point of a grid or of random samples of any parameters "
+                    "(dotted keys as in --set; SI units except keys ending in _deg) through exudyn's "
+                    "ParameterVariation, and write DIR/sweep.csv, DIR/sweep.json (one row per run: the values, "
+                    "t_stop [s], net change and final angle of each joint [deg], max rope tension [N]) and "
+                    "DIR/sweep.png. For MPI start it as: mpiexec -n K python -m mpi4py.futures -m exufinger.cli "
+                    "sweep ... --mpi (K - 1 workers).")
+    p.add_argument("scenario", help="scenario name (see `exufinger list`)")
+    p.add_argument("--grid", action="append", default=[], metavar="KEY=LO:HI:N",
+                   help="vary KEY over N evenly spaced values from LO to HI, or over the listed values "
+                        "KEY=V1,V2,... (TOML syntax); repeatable: the full grid of all keys is run")
+    p.add_argument("--random", action="append", default=[], metavar="KEY=LO:HI",
+                   help="draw KEY uniformly from [LO, HI]; repeatable; see --samples and --seed")
+    p.add_argument("--samples", type=int, default=20, help="number of random points (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="parallel processes (default: the number of CPUs; 1 runs in this process)")
+    p.add_argument("--mpi", action="store_true", help="distribute over the MPI ranks of mpiexec (mpi4py)")
+    p.add_argument("--out", metavar="DIR", default="sweep", help="output directory (default: sweep/)")
+    p.add_argument("--json", action="store_true", help="print the table as JSON")
+    p.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
+    p.set_defaults(func=cmd_sweep)

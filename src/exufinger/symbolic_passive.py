@@ -1,0 +1,205 @@
+"""Eq. (1) and the tendon drive as ``exudyn.symbolic`` user functions: the fast variant of the model.
+
+``simulation.user_functions = "symbolic"`` makes :mod:`exufinger.model` use these instead of its Python
+user functions (which stay the readable reference and give the same trajectories, see
+tests/test_performance.py). The arithmetic is recorded once into Exudyn expression trees that the solver
+evaluates in C++, so a Newton iteration never calls Python.
+
+Channels that carry the inputs of eq. (1) exactly:
+
+- the joint angles and rates, including the proximal joint's angle of the 'relative' reading, come from
+  the absolute rotations of the three phalanges. One ``ObjectGenericODE2`` over three one-coordinate
+  nodes, each held equal to a phalanx rotation by a ``CoordinateConstraint``, sees all three at once
+  and returns the generalized torques of all three joints (a torsional connector only sees its own
+  joint). Its symbolic vectors have three entries: the rigid-body nodes themselves would need nine, and
+  a named symbolic Vector of eight or more entries aborts the process in exudyn 1.13.6 ("free(): invalid
+  pointer").
+- theta(t - d), the 5 ms history, is a named ``symbolic.Real`` per joint that the solver's pre-step
+  function sets once per step (:meth:`SymbolicPassive.set_delayed`), from the same history as the
+  Python reference.
+- the drive, s(t) = s0 + v*(t - t0) or a commanded force, reads named Reals that
+  :meth:`SymbolicDrive.sync` copies from :class:`exufinger.model.Drive` before every chunk of steps.
+
+Python ``if`` inside a recorded function records one branch only: the branches below depend on
+parameters (the reading of the paper), never on the state.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Sequence
+
+import exudyn as exu
+from exudyn.advancedUtilities import userFunctionArgsDict
+
+from .params import JOINTS, TENDONS, Passive
+
+esym = exu.symbolic
+
+KEEP_ALIVE = "exufinger.symbolic"
+"""Key in ``mbs.variables`` under which the recorded functions and their named Reals live as long as ``mbs``."""
+
+
+def generalized_torques(passive: Passive, phi: Sequence[Any], phi_t: Sequence[Any], delayed: Sequence[Any]) -> list:
+    """Eq. (1) as generalized torques [N m] about +z on the (proximal, middle, distal) phalanges.
+
+    ``phi``: absolute rotations [rad] about +z, ``phi_t`` their rates [rad/s], ``delayed``: joint angles
+    (MCP, PIP, DIP) one history delay ago [rad]. Works on floats and on ``exudyn.symbolic.Real``. A joint
+    torque tau_j (positive flexes, i.e. about -z on the distal segment) acts -tau_j on its distal and
+    +tau_j on its proximal segment.
+    """
+    theta = [-phi[0], phi[0] - phi[1], phi[1] - phi[2]]
+    omega = [-phi_t[0], phi_t[0] - phi_t[1], phi_t[1] - phi_t[2]]
+    sign = 1.0 if passive.history_sign == "paper" else -1.0
+    tau = []
+    for i, j in enumerate(JOINTS):
+        jp = passive.joint(j)
+        arg = theta[i] - theta[i - 1] if passive.static_argument == "relative" and i > 0 else theta[i]
+        s, k = jp.static, jp.stiffness
+        tau_s = ((s[0] * arg + s[1]) * arg + s[2]) * arg + s[3]
+        kk = (k[0] * theta[i] + k[1]) * theta[i] + k[2]
+        delta = sign * (delayed[i] - theta[i])
+        tau.append(jp.scale * (tau_s - jp.damping * omega[i] - kk * delta))
+    return [tau[1] - tau[0], tau[2] - tau[1], -tau[2]]
+
+
+def joint_torques_from_generalized(forces: Sequence[float]) -> list[float]:
+    """Invert :func:`generalized_torques`: joint torques (MCP, PIP, DIP) [N m] from the generalized torques
+    on the (proximal, middle, distal) phalanges."""
+    dip = -forces[2]
+    pip = dip - forces[1]
+    return [pip - forces[0], pip, dip]
+
+
+def _keep_alive(mbs: exu.MainSystem, obj: Any) -> None:
+    kept = mbs.variables.setdefault(KEEP_ALIVE, [])
+    if not any(k is obj for k in kept):
+        kept.append(obj)
+
+
+def bind(mbs: exu.MainSystem, item: int, item_type: str, name: str, function: Callable, vector_size: int = 0) -> None:
+    """Record ``function`` (a user function with exudyn's argument list for ``item_type``/``name``, e.g.
+    'ObjectGenericODE2'/'forceUserFunction') and set it as ``name`` of ``item``. Vector arguments get
+    ``vector_size`` entries. The recorded function lives in ``mbs.variables`` (the solver calls into it as
+    long as ``mbs`` exists; see :func:`bound_function`, :func:`release`)."""
+    types, names, returns = userFunctionArgsDict[f"{item_type},{name}"][:3]
+    args: list[Any] = []
+    for arg_type, arg_name in zip(types, names):
+        if arg_type == "MainSystem":
+            args.append(mbs)
+        elif arg_type in ("Real", "Index"):
+            args.append(esym.Real(arg_name, 0.0))
+        elif arg_type == "StdVector":
+            args.append(esym.Vector(arg_name, [0.0] * vector_size))
+        else:
+            raise TypeError(f"{item_type}.{name}: argument type {arg_type} is not supported here")
+    recording = esym.GetRecording()
+    esym.SetRecording(True)
+    try:
+        value = function(*args)
+    finally:
+        esym.SetRecording(recording)
+    if isinstance(value, list):
+        value = esym.Vector(value)
+    record = {"functionName": function.__name__, "argList": args, "argTypeList": list(types),
+              "returnValue": value, "returnType": returns[0]}
+    uf = esym.UserFunction()
+    uf.SetUserFunctionFromDict(mbs, record, name, item, "None")
+    # everything the expression tree points into, but not mbs itself (see release)
+    _keep_alive(mbs, (item, name, item_type.startswith("Load"), uf, args[1:], value))
+    if item_type.startswith("Load"):
+        mbs.SetLoadParameter(item, name, uf)
+    else:
+        mbs.SetObjectParameter(item, name, uf)
+
+
+def bound_function(mbs: exu.MainSystem, item: int, name: str):
+    """The ``symbolic.UserFunction`` set as ``name`` of ``item`` by :func:`bind`; its
+    ``Evaluate(mbs, t, item, ...)`` takes the user function's arguments."""
+    for kept in mbs.variables.get(KEEP_ALIVE, []):
+        if isinstance(kept, tuple) and kept[0] == item and kept[1] == name:
+            return kept[3]
+    raise KeyError(f"no symbolic {name} bound to item {item}")
+
+
+def release(mbs: exu.MainSystem) -> None:
+    """Unset every symbolic user function of ``mbs`` so that the system can be freed: a bound function
+    holds ``mbs`` from inside an Exudyn item, a reference cycle the garbage collector cannot see (about
+    0.1 MB per model otherwise stays allocated). The model cannot be stepped afterwards."""
+    for kept in mbs.variables.pop(KEEP_ALIVE, []):
+        if isinstance(kept, tuple):
+            item, name, is_load = kept[:3]
+            if is_load:
+                mbs.SetLoadParameter(item, name, 0)
+            else:
+                mbs.SetObjectParameter(item, name, 0)
+
+
+class SymbolicPassive:
+    """The passive torques of all three joints as one symbolic ``ObjectGenericODE2`` force function."""
+
+    def __init__(self, passive: Passive, reference_phi: Sequence[float], delayed0: Sequence[float]):
+        """``reference_phi``: reference rotations [rad] of the (proximal, middle, distal) phalanges, to
+        which the one-coordinate nodes add their displacement; ``delayed0``: initial joint angles [rad]."""
+        self.passive = passive
+        self.reference_phi = tuple(float(p) for p in reference_phi)
+        self.delayed = [esym.Real(f"theta_delayed_{j}", float(v)) for j, v in zip(JOINTS, delayed0)]
+
+    def set_delayed(self, values: Sequence[float]) -> None:
+        """Joint angles (MCP, PIP, DIP) one history delay before the coming step's end [rad]."""
+        for real, v in zip(self.delayed, values):
+            real.SetValue(float(v))
+
+    def bind(self, mbs: exu.MainSystem, generic_ode2: int) -> None:
+        """Set the recorded force function on ``generic_ode2`` (an ObjectGenericODE2 over the three
+        rotation nodes, proximal to distal)."""
+        ref, passive, delayed = self.reference_phi, self.passive, self.delayed
+        _keep_alive(mbs, self)
+
+        def passive_torques(mbs, t, itemNumber, q, q_t):
+            phi = [ref[i] + q[i] for i in range(3)]
+            return generalized_torques(passive, phi, [q_t[i] for i in range(3)], delayed)
+
+        bind(mbs, generic_ode2, "ObjectGenericODE2", "forceUserFunction", passive_torques, 3)
+
+
+class SymbolicDrive:
+    """The tendon drive of :class:`exufinger.model.Drive` as symbolic offset (length) or load (force)
+    functions; :meth:`sync` copies the Drive's numbers in."""
+
+    def __init__(self):
+        self.s0 = {t: esym.Real(f"s0_{t}", 0.0) for t in TENDONS}
+        self.v = {t: esym.Real(f"v_{t}", 0.0) for t in TENDONS}
+        self.force = {t: esym.Real(f"force_{t}", 0.0) for t in TENDONS}
+        self.t0 = esym.Real("t0", 0.0)
+
+    def sync(self, drive) -> None:
+        """Copy ``drive`` (s0 [m], v [m/s], t0 [s], force [N] per tendon) into the recorded functions."""
+        self.t0.SetValue(float(drive.t0))
+        for t in TENDONS:
+            self.s0[t].SetValue(float(drive.s0[t]))
+            self.v[t].SetValue(float(drive.v[t]))
+            self.force[t].SetValue(float(drive.force[t]))
+
+    def bind_length(self, mbs: exu.MainSystem, constraint: int, tendon: str) -> None:
+        """Offset s(t) [m] and its rate [m/s] of the CoordinateConstraint that holds ``tendon``'s drive coordinate."""
+        s0, v, t0 = self.s0[tendon], self.v[tendon], self.t0
+        _keep_alive(mbs, self)
+
+        def shortening(mbs, t, itemNumber, lOffset):
+            return s0 + v * (t - t0)
+
+        def shortening_rate(mbs, t, itemNumber, lOffset):
+            return v
+
+        for name, fn in (("offsetUserFunction", shortening), ("offsetUserFunction_t", shortening_rate)):
+            bind(mbs, constraint, "ObjectConnectorCoordinate", name, fn)
+
+    def bind_force(self, mbs: exu.MainSystem, load: int, tendon: str) -> None:
+        """Commanded rope force [N] of the LoadCoordinate on ``tendon``'s drive coordinate."""
+        force = self.force[tendon]
+        _keep_alive(mbs, self)
+
+        def commanded_force(mbs, t, load):
+            return force
+
+        bind(mbs, load, "LoadCoordinate", "loadUserFunction", commanded_force)
