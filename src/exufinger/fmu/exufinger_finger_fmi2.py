@@ -1,0 +1,74 @@
+"""exufinger finger as an FMI 2.0 co-simulation slave (pythonfmu): a thin shell over exufinger.cosim.FmuCore.
+
+Built by ``exufinger fmu build --fmi 2``; the module name is unique so that it can share a process with
+the FMI 3 slave. The FMU runs in the host's Python, which must have exufinger installed (docs/FMU.md).
+"""
+
+import ctypes
+from functools import partial
+from pathlib import Path
+
+# In a C++ host, pythonfmu wraps every FMI call in PyGILState_Ensure/Release, so the calling thread's
+# Python thread state is created and destroyed per call, while pybind11 (exudyn) remembers the one it saw
+# at import and later waits for the GIL on it: a deadlock. One extra Ensure keeps this thread's state alive.
+ctypes.pythonapi.PyGILState_Ensure()
+
+from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String  # noqa: E402
+from pythonfmu.enums import Fmi2Status  # noqa: E402
+
+import exufinger  # noqa: E402
+from exufinger.cosim import FmuCore, default_experiment, fmu_variables  # noqa: E402
+from exufinger.fmu_tools import PARAMS_RESOURCE, complete_fmi2_description, load_resource_params  # noqa: E402
+from exufinger.model import SimulationError  # noqa: E402
+
+TYPES = {"Real": Real, "Boolean": Boolean, "String": String}
+
+
+class ExufingerFingerFMI2(Fmi2Slave):
+    author = "exufinger developers"
+    description = ("Index finger driven by FDS and FDP (Kamper, Hornby & Rymer 2002) as an Exudyn multibody "
+                   "model; see docs/FMU.md of exufinger")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        base = load_resource_params(Path(self.resources) / PARAMS_RESOURCE)
+        self.version = exufinger.__version__
+        self.core = FmuCore(base)
+        start, stop, step = default_experiment(base)
+        self.default_experiment = DefaultExperiment(start_time=start, stop_time=stop, step_size=step)
+        for var in fmu_variables(base):
+            setter = None if var.causality == "output" else partial(self._set, var.name)
+            self.register_variable(TYPES[var.type](
+                var.name, causality=Fmi2Causality[var.causality], variability=Fmi2Variability[var.variability],
+                description=var.description, getter=partial(self.core.get, var.name), setter=setter))
+
+    def _set(self, name, value):
+        # an exception here would be fmi2Fatal in pythonfmu and end every instance: refuse, report, go on
+        try:
+            self.core.set(name, value)
+        except ValueError as exc:
+            self.log(str(exc), Fmi2Status.error)
+
+    def exit_initialization_mode(self):
+        self.core.exit_initialization_mode()
+
+    def do_step(self, current_time, step_size):
+        # the stop is requested one call after the step that reached the stop angle: pythonfmu reports a
+        # refused step as ending at current_time, and the outputs already show the stop posture
+        if self.core.stop_requested:
+            return False
+        try:
+            self.core.do_step(current_time, step_size)
+        except (SimulationError, ValueError) as exc:
+            self.log(str(exc), Fmi2Status.error)
+            return False
+        return True
+
+    def _get_fmu_state(self):
+        return self.core.get_state()
+
+    def _set_fmu_state(self, state):
+        self.core.set_state(state)
+
+    def to_xml(self, model_options=dict()):
+        return complete_fmi2_description(super().to_xml(model_options), fmu_variables(self.core.base))

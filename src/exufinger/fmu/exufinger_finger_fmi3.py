@@ -1,0 +1,75 @@
+"""exufinger finger as an FMI 3.0 co-simulation slave (pythonfmu3): a thin shell over exufinger.cosim.FmuCore.
+
+Built by ``exufinger fmu build --fmi 3``; the module name is unique so that it can share a process with
+the FMI 2 slave. The FMU runs in the host's Python, which must have exufinger installed (docs/FMU.md).
+"""
+
+import ctypes
+from functools import partial
+from pathlib import Path
+
+# In a C++ host, pythonfmu3 wraps every FMI call in PyGILState_Ensure/Release, so the calling thread's
+# Python thread state is created and destroyed per call, while pybind11 (exudyn) remembers the one it saw
+# at import and later waits for the GIL on it: a deadlock. One extra Ensure keeps this thread's state alive.
+ctypes.pythonapi.PyGILState_Ensure()
+
+from pythonfmu3 import (Boolean, DefaultExperiment, Fmi3Causality, Fmi3Slave, Fmi3Status,  # noqa: E402
+                        Fmi3StepResult, Fmi3Variability, Float64, String, Unit)
+
+import exufinger  # noqa: E402
+from exufinger.cosim import UNITS, FmuCore, default_experiment, fmu_variables  # noqa: E402
+from exufinger.fmu_tools import PARAMS_RESOURCE, load_resource_params  # noqa: E402
+from exufinger.model import SimulationError  # noqa: E402
+
+TYPES = {"Real": Float64, "Boolean": Boolean, "String": String}
+
+
+class ExufingerFingerFMI3(Fmi3Slave):
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        base = load_resource_params(Path(self.resources) / PARAMS_RESOURCE)
+        self.author = "exufinger developers"
+        self.description = ("Index finger driven by FDS and FDP (Kamper, Hornby & Rymer 2002) as an Exudyn "
+                            "multibody model; see docs/FMU.md of exufinger")
+        self.version = exufinger.__version__
+        self.core = FmuCore(base)
+        start, stop, step = default_experiment(base)
+        self.default_experiment = DefaultExperiment(start_time=start, stop_time=stop, step_size=step)
+        variables = fmu_variables(base)
+        used = {v.unit for v in variables if v.unit}
+        self.register_units([Unit(name, factor=factor, **exponents)
+                             for name, (exponents, factor) in UNITS.items() if name in used])
+        self.register_variable(Float64("time", causality=Fmi3Causality.independent,
+                                       variability=Fmi3Variability.continuous, description="simulation time [s]",
+                                       getter=lambda: self.core.time))
+        for var in variables:
+            extra = {"unit": var.unit} if var.type == "Real" else {}
+            setter = None if var.causality == "output" else partial(self._set, var.name)
+            self.register_variable(TYPES[var.type](
+                var.name, causality=Fmi3Causality[var.causality], variability=Fmi3Variability[var.variability],
+                description=var.description, getter=partial(self.core.get, var.name), setter=setter, **extra))
+
+    def _set(self, name, value):
+        # an exception here would be fmi3Fatal in pythonfmu3 and end every instance: refuse, report, go on
+        try:
+            self.core.set(name, value)
+        except ValueError as exc:
+            self.log(str(exc), Fmi3Status.error)
+
+    def exit_initialization_mode(self):
+        self.core.exit_initialization_mode()
+
+    def do_step(self, current_time, step_size):
+        try:
+            self.core.do_step(current_time, step_size)
+        except (SimulationError, ValueError) as exc:
+            self.log(str(exc), Fmi3Status.error)
+            return Fmi3StepResult(status=Fmi3Status.error)
+        return Fmi3StepResult(terminateSimulation=self.core.stop_requested)
+
+    def _get_fmu_state(self):
+        return self.core.get_state()
+
+    def _set_fmu_state(self, state):
+        self.core.set_state(state)

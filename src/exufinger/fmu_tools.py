@@ -1,0 +1,207 @@
+"""Build and check the finger FMU: ``exufinger fmu build`` and ``exufinger fmu check``.
+
+The slave sources are package data in ``exufinger/fmu/`` (one module per FMI version, each a thin shell
+over :class:`exufinger.cosim.FmuCore`); :func:`build_fmu` packs one with pythonfmu (FMI 2.0) or
+pythonfmu3 (FMI 3.0) and stores the complete parameter set it was built with in the FMU's resources, so
+that the FMU keeps its numbers when the package defaults change. See docs/FMU.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shutil
+import sys
+import tempfile
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterable
+from xml.etree.ElementTree import Element, SubElement
+
+from .params import Params, default_params, load_params, to_toml
+
+if TYPE_CHECKING:
+    from .cosim import Variable
+
+PARAMS_RESOURCE = "exufinger_params.toml"
+"""File in the FMU's resources folder with the parameter set the FMU was built from."""
+SLAVES = {2: "exufinger_finger_fmi2.py", 3: "exufinger_finger_fmi3.py"}
+"""FMI version -> slave source in the package folder exufinger/fmu."""
+EXIT_PROBLEMS = 1
+
+
+def slave_source(fmi: int) -> Path:
+    """Path of the slave source for FMI version ``fmi`` (2 or 3)."""
+    if fmi not in SLAVES:
+        raise ValueError(f"FMI version must be 2 or 3, not {fmi!r}")
+    return Path(str(resources.files("exufinger").joinpath("fmu", SLAVES[fmi])))
+
+
+def load_resource_params(path: Path) -> Params:
+    """The parameter set stored in an FMU's resources (the package defaults if there is none)."""
+    return load_params(path) if path.is_file() else default_params()
+
+
+def build_script_fmu(script: str | Path, out: str | Path, fmi: int = 2, project_files: Iterable[Path] = (),
+                     **options: Any) -> Path:
+    """Pack the pythonfmu (``fmi`` = 2) or pythonfmu3 (3) slave ``script`` into an FMU. ``out`` is the
+    .fmu file to write or a directory (the file is then named after the slave class). ``options`` are
+    the builder's capability flags, e.g. ``canGetAndSetFMUstate=True``. Returns the FMU path."""
+    script = Path(script)
+    out = Path(out)
+    if fmi == 2:
+        from pythonfmu import FmuBuilder
+    elif fmi == 3:
+        from pythonfmu3 import FmuBuilder
+    else:
+        raise ValueError(f"FMI version must be 2 or 3, not {fmi!r}")
+    saved_path = list(sys.path)
+    had_module = script.stem in sys.modules
+    try:
+        with tempfile.TemporaryDirectory(prefix="exufinger-fmu-") as tmp:
+            built = Path(FmuBuilder.build_FMU(script, dest=tmp, project_files=list(project_files), **options))
+            target = out if out.suffix == ".fmu" else out / built.name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.move(str(built), target)
+    finally:
+        # the builders import the slave and put its folder on sys.path: leave this process as it was,
+        # so that an FMU loaded here later imports its own packed copy
+        sys.path[:] = saved_path
+        if not had_module:
+            sys.modules.pop(script.stem, None)
+    return target
+
+
+def build_fmu(out: str | Path, fmi: int = 2, params: Params | None = None) -> Path:
+    """Build the finger FMU for FMI ``fmi`` (2 or 3) from ``params`` (the package defaults if None) into
+    ``out`` (a .fmu file or a directory). Returns the FMU path."""
+    params = params if params is not None else default_params()
+    with tempfile.TemporaryDirectory(prefix="exufinger-params-") as tmp:
+        params_file = Path(tmp) / PARAMS_RESOURCE
+        params_file.write_text(to_toml(params), encoding="utf-8")
+        if fmi == 2:
+            options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
+        else:
+            options = {"canGetAndSetFMUState": True, "canSerializeFMUState": True,
+                       "canHandleVariableCommunicationStepSize": True}
+        return build_script_fmu(slave_source(fmi), out, fmi, [params_file], **options)
+
+
+def complete_fmi2_description(root: Element, variables: list[Variable],
+                              units: dict[str, tuple[dict[str, int], float]] | None = None) -> Element:
+    """Add what pythonfmu's FMI 2.0 modelDescription lacks: UnitDefinitions and the ``unit`` of every
+    Real, and the InitialUnknowns (every output is calculated during initialization). ``units``: name ->
+    (SI base-unit exponents, factor), by default :data:`exufinger.cosim.UNITS`."""
+    if units is None:
+        from .cosim import UNITS as units
+
+    used = sorted({v.unit for v in variables if v.unit})
+    cosim = root.find("CoSimulation")
+    unit_defs = Element("UnitDefinitions")
+    for name in used:
+        exponents, factor = units[name]
+        unit = SubElement(unit_defs, "Unit", name=name)
+        attrs = {k: str(e) for k, e in exponents.items()}
+        if factor != 1.0:
+            attrs["factor"] = repr(factor)
+        if attrs:
+            SubElement(unit, "BaseUnit", attrs)
+    root.insert(list(root).index(cosim) + 1, unit_defs)
+    by_name = {v.name: v for v in variables}
+    outputs = []
+    for index, sv in enumerate(root.find("ModelVariables"), start=1):
+        var = by_name.get(sv.get("name"))
+        if var is not None and var.unit:
+            sv.find("Real").set("unit", var.unit)
+        if sv.get("causality") == "output":
+            outputs.append(index)
+    structure = root.find("ModelStructure")
+    if outputs:
+        initial = SubElement(structure, "InitialUnknowns")
+        for index in outputs:
+            SubElement(initial, "Unknown", index=str(index))
+    return root
+
+
+def check_fmu(path: str | Path) -> list[str]:
+    """Problems of the FMU at ``path`` (empty list: none): ``fmpy validate``, a description and unit on every
+    variable, a DefaultExperiment, and a smoke run of the DefaultExperiment that must stay finite and flex
+    a joint by more than 1 deg."""
+    from fmpy import read_model_description, simulate_fmu
+    from fmpy.validation import validate_fmu
+
+    path = Path(path)
+    if not path.is_file():
+        return [f"{path}: no such file"]
+    problems = [f"fmpy validate: {p}" for p in validate_fmu(str(path))]
+    if problems:
+        return problems
+    md = read_model_description(str(path))
+    for v in md.modelVariables:
+        if not v.description:
+            problems.append(f"variable {v.name}: no description")
+        if v.type in ("Real", "Float64") and v.causality != "independent" and not v.unit:
+            problems.append(f"variable {v.name}: no unit")
+    if md.defaultExperiment is None:
+        problems.append("no DefaultExperiment")
+        return problems
+    try:
+        result = simulate_fmu(str(path), output_interval=float(md.defaultExperiment.stepSize or 1e-3))
+    except Exception as exc:  # any failure of the FMU or its host is a problem to report, not a crash
+        return problems + [f"smoke run of the DefaultExperiment failed: {exc}"]
+    names = [n for n in result.dtype.names if n.startswith("theta_")]
+    if len(result) < 2 or not names:
+        return problems + [f"smoke run returned {len(result)} samples and outputs {result.dtype.names}"]
+    for name in result.dtype.names:
+        if result[name].dtype.kind == "f" and not all(math.isfinite(x) for x in result[name]):
+            problems.append(f"smoke run: {name} is not finite")
+    moved = max(abs(math.degrees(result[n][-1] - result[n][0])) for n in names)
+    if moved <= 1.0:
+        problems.append(f"smoke run: the DefaultExperiment flexed no joint by more than 1 deg (max {moved:.3f} deg)")
+    return problems
+
+
+# ----------------------------------------------------------------------------------------------
+# command line
+
+def cmd_build(args: argparse.Namespace) -> int:
+    from .cli import base_params, overrides_of
+    from .params import with_overrides
+
+    params = with_overrides(base_params(args), overrides_of(args))
+    path = build_fmu(Path(args.out), fmi=args.fmi, params=params)
+    print(f"wrote {path} (FMI {args.fmi}.0 co-simulation)")
+    return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from .cli import CliError
+
+    path = Path(args.path)
+    if not path.is_file():
+        raise CliError(f"{path}: no such file")
+    problems = check_fmu(path)
+    for p in problems:
+        print(f"{path}: {p}")
+    if problems:
+        return EXIT_PROBLEMS
+    print(f"{path}: ok (fmpy validate clean, DefaultExperiment smoke run ok)")
+    return 0
+
+
+def add_commands(subparsers: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    p = subparsers.add_parser("fmu", help="build and check the FMI co-simulation unit (see docs/FMU.md)")
+    sub = p.add_subparsers(dest="fmu_command", required=True, metavar="FMU_COMMAND")
+    b = sub.add_parser("build", parents=[common], help="build the finger FMU",
+                       description="Build the finger FMU (FMI 2.0 with pythonfmu or FMI 3.0 with pythonfmu3). "
+                                   "--set/--params choose the parameter set packed into the FMU; its FMU "
+                                   "parameters start from those values.")
+    b.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
+    b.add_argument("--out", default=".", metavar="PATH",
+                   help="the .fmu file to write, or a directory for ExufingerFingerFMI<version>.fmu (default .)")
+    b.set_defaults(func=cmd_build)
+    c = sub.add_parser("check", help="validate an FMU and run its DefaultExperiment",
+                       description="Run fmpy's validation, check descriptions and units, and simulate the "
+                                   "DefaultExperiment; exit 1 on any problem.")
+    c.add_argument("path", help="the .fmu file")
+    c.set_defaults(func=cmd_check)

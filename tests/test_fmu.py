@@ -1,0 +1,383 @@
+"""The finger FMU (FMI 2.0 and 3.0): validation, fmpy against the library, force drive, state, several
+instances and reset, the ecos co-simulation engine (Python API and command line), the closed-loop SSP."""
+
+import csv
+import math
+import os
+import re
+import shutil
+import stat
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
+from fmpy.validation import validate_fmu
+
+import exufinger as ef
+from exufinger.cli import main
+from exufinger.cosim import fmu_variables
+from exufinger.fmu_tools import PARAMS_RESOURCE, build_fmu, check_fmu
+
+ROOT = Path(__file__).resolve().parents[1]
+DT = 1e-3
+VERSIONS = (2, 3)
+NO_RAMP = {"tendon.FDS.speed": 0.0, "tendon.FDP.speed": 0.0}
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fmu")
+    return {v: build_fmu(out, fmi=v) for v in VERSIONS}
+
+
+@pytest.fixture(scope="session")
+def fig6():
+    return ef.simulate("fig6-passive")
+
+
+def angles_deg(result, names=("theta_MCP", "theta_PIP", "theta_DIP")):
+    return np.degrees(np.column_stack([result[n] for n in names]))
+
+
+def library_angles_deg(lib):
+    return np.column_stack([lib[f"theta_{j}_deg"] for j in ef.JOINTS])
+
+
+def ramp_input(lib):
+    """The Fig. 6 shortening ramp sampled every communication step, as fmpy input signals."""
+    t = np.arange(round(lib.t_stop / DT) + 2) * DT
+    names = ["shortening_FDS", "shortening_FDP", "force_FDS", "force_FDP"]
+    sig = np.zeros(len(t), dtype=[("time", float)] + [(n, float) for n in names])
+    sig["time"] = t
+    for tn in ef.TENDONS:
+        sig[f"shortening_{tn}"] = lib.params.tendon.get(tn).speed * t
+    return sig
+
+
+class Slave:
+    """fmpy's FMU2Slave/FMU3Slave of one FMU behind one small interface."""
+
+    def __init__(self, path, name="finger", start=None):
+        md = read_model_description(str(path))
+        self.v3 = md.fmiVersion.startswith("3")
+        self.vars = {v.name: v for v in md.modelVariables}
+        self.unzipdir = extract(str(path))
+        self.fmu = (FMU3Slave if self.v3 else FMU2Slave)(
+            guid=md.guid, unzipDirectory=self.unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=name)
+        self.fmu.instantiate()
+        self.init(start or {})
+        self.t = 0.0
+
+    def init(self, start):
+        if not self.v3:
+            self.fmu.setupExperiment(startTime=0.0)
+        self.set(start)
+        if self.v3:
+            self.fmu.enterInitializationMode(startTime=0.0)
+        else:
+            self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+
+    def set(self, values):
+        for name, value in values.items():
+            v = self.vars[name]
+            if v.type == "Boolean":
+                self.fmu.setBoolean([v.valueReference], [value])
+            elif v.type == "String":
+                self.fmu.setString([v.valueReference], [value])
+            elif self.v3:
+                self.fmu.setFloat64([v.valueReference], [value])
+            else:
+                self.fmu.setReal([v.valueReference], [value])
+
+    def get(self, names):
+        vrs = [self.vars[n].valueReference for n in names]
+        return np.array(self.fmu.getFloat64(vrs) if self.v3 else self.fmu.getReal(vrs))
+
+    def step(self, n=1):
+        rows = []
+        for _ in range(n):
+            self.fmu.doStep(currentCommunicationPoint=self.t, communicationStepSize=DT)
+            self.t += DT
+            rows.append(self.get(["theta_MCP", "theta_PIP", "theta_DIP", "tension_FDS", "tension_FDP"]))
+        return np.array(rows)
+
+    def get_state(self):
+        return self.fmu.getFMUState() if self.v3 else self.fmu.getFMUstate()
+
+    def set_state(self, state):
+        (self.fmu.setFMUState if self.v3 else self.fmu.setFMUstate)(state)
+
+    def serialize(self, state):
+        return (self.fmu.serializeFMUState if self.v3 else self.fmu.serializeFMUstate)(state)
+
+    def deserialize(self, data):
+        return (self.fmu.deserializeFMUState if self.v3 else self.fmu.deSerializeFMUstate)(data)
+
+    def reset(self, start=None):
+        self.fmu.reset()
+        self.init(start or {})
+        self.t = 0.0
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+        shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+
+# ----------------------------------------------------------------------------------------------
+# building and checking
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_fmpy_validate_finds_no_problem(fmus, fmi):
+    assert validate_fmu(str(fmus[fmi])) == []
+    md = read_model_description(str(fmus[fmi]))
+    assert md.fmiVersion.startswith(str(fmi))
+    cs = md.coSimulation
+    assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate and cs.canHandleVariableCommunicationStepSize
+    for v in md.modelVariables:
+        assert v.description, v.name
+        if v.type in ("Real", "Float64") and v.causality != "independent":
+            assert v.unit, v.name
+    assert {v.name for v in md.modelVariables} >= {v.name for v in fmu_variables()}
+    assert float(md.defaultExperiment.stepSize) == pytest.approx(ef.default_params().simulation.output_interval)
+
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_fmu_check_command_passes_a_good_fmu(fmus, fmi, capsys):
+    assert main(["fmu", "check", str(fmus[fmi])]) == 0
+    assert "ok" in capsys.readouterr().out
+
+
+def test_fmu_check_command_fails_on_problems(fmus, tmp_path, capsys):
+    broken = tmp_path / "broken.fmu"
+    with zipfile.ZipFile(fmus[2]) as zin, zipfile.ZipFile(broken, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = re.sub(rb"<UnitDefinitions>.*?</UnitDefinitions>", b"", data, flags=re.S)
+            zout.writestr(item, data)
+    assert check_fmu(broken) and all("fmpy validate" in p for p in check_fmu(broken))
+    assert main(["fmu", "check", str(broken)]) == 1
+    assert "is not defined" in capsys.readouterr().out
+    assert main(["fmu", "check", str(tmp_path / "missing.fmu")]) == 2
+
+
+def test_fmu_build_command_packs_the_chosen_parameters(tmp_path, capsys):
+    out = tmp_path / "custom.fmu"
+    assert main(["fmu", "build", "--fmi", "3", "--out", str(out), "--set", "initial.PIP_deg=20"]) == 0
+    assert str(out) in capsys.readouterr().out
+    md = read_model_description(str(out))
+    start = {v.name: v.start for v in md.modelVariables}
+    assert float(start["initial.PIP_deg"]) == 20.0
+    with zipfile.ZipFile(out) as z:
+        packed = z.read(f"resources/{PARAMS_RESOURCE}").decode()
+    (tmp_path / "p.toml").write_text(packed)  # a complete parameter set of the model
+    assert ef.load_params(tmp_path / "p.toml") == ef.with_overrides(ef.default_params(), {"initial.PIP_deg": 20.0})
+
+
+# ----------------------------------------------------------------------------------------------
+# fmpy against the library
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_fig6_ramp_input_matches_the_library_run(fmus, fig6, fmi):
+    r = simulate_fmu(str(fmus[fmi]), stop_time=fig6.t_stop, output_interval=DT, input=ramp_input(fig6),
+                     start_values={**NO_RAMP, "stop_at_angle": False})
+    np.testing.assert_allclose(r["time"], fig6.time, atol=1e-12)
+    deviation = np.abs(angles_deg(r) - library_angles_deg(fig6)).max()
+    assert deviation < 0.2, deviation
+    assert math.degrees(r["theta_PIP"][-1] - r["theta_PIP"][0]) > 30  # the whole Fig. 6 flexion
+
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_default_experiment_is_fig6_and_ends_at_its_stop_rule(fmus, fig6, fmi):
+    r = simulate_fmu(str(fmus[fmi]), output_interval=DT)
+    time, first = np.unique(r["time"], return_index=True)  # FMI 2: fmpy samples the last point twice
+    np.testing.assert_allclose(time, fig6.time, atol=1e-12)
+    assert np.abs(angles_deg(r[first]) - library_angles_deg(fig6)).max() < 0.2
+
+
+def test_force_drive_reaches_the_posture_of_the_library_force_run(fmus):
+    forces = {"FDS": 0.8, "FDP": 0.6}
+    n = 800
+    params = ef.default_params()
+    model = ef.build_model(params, drive="force")
+    model.drive.force.update(forces)
+    stepper = ef.Stepper(model)
+    for k in range(1, n + 1):  # in chunks of the output interval, as the library's runs step
+        stepper.advance(k * DT)
+    expected = np.degrees(model.joint_state()[0])
+    stepper.finalize()
+    slave = Slave(fmus[2], start={"drive": "force"})
+    slave.set({f"force_{t}": f for t, f in forces.items()})
+    rows = slave.step(n)
+    slave.close()
+    assert np.abs(np.degrees(rows[-1, :3]) - expected).max() < 1e-6
+    assert expected[1] - params.initial.PIP_deg > 10
+    np.testing.assert_allclose(rows[-1, 3:], [forces["FDS"], forces["FDP"]], rtol=1e-2)
+
+
+# ----------------------------------------------------------------------------------------------
+# state, instances, reset
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_saved_and_restored_state_reproduces_the_trajectory(fmus, fmi):
+    slave = Slave(fmus[fmi])
+    slave.step(150)
+    state, t_saved = slave.get_state(), slave.t
+    first = slave.step(80)
+    slave.set_state(state)
+    slave.t = t_saved
+    again = slave.step(80)
+    np.testing.assert_array_equal(again, first)
+    data = slave.serialize(state)
+    slave.set_state(slave.deserialize(data))
+    slave.t = t_saved
+    np.testing.assert_array_equal(slave.step(80), first)
+    assert np.degrees(first[-1, 1] - first[0, 1]) > 1
+    slave.close()
+
+
+def test_two_instances_and_both_versions_in_one_process(fmus):
+    solo = Slave(fmus[2], "solo")
+    expected = solo.step(60)
+    solo.close()
+    a, b, c = Slave(fmus[2], "a"), Slave(fmus[2], "b", start={"tendon.FDP.speed": 0.0}), Slave(fmus[3], "c")
+    rows = {"a": [], "b": [], "c": []}
+    for _ in range(60):
+        for name, s in (("a", a), ("b", b), ("c", c)):
+            rows[name].append(s.step()[0])
+    np.testing.assert_array_equal(np.array(rows["a"]), expected)
+    np.testing.assert_array_equal(np.array(rows["c"]), expected)
+    assert np.abs(np.array(rows["b"]) - expected).max() > 1e-3  # b's FDP stayed slack: it really is separate
+    for s in (a, b, c):
+        s.close()
+
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_reset_starts_over(fmus, fmi):
+    slave = Slave(fmus[fmi])
+    first = slave.step(40)
+    slave.reset()
+    np.testing.assert_array_equal(slave.step(40), first)
+    slave.reset(start={"initial.PIP_deg": 20.0})
+    assert slave.get(["theta_PIP"])[0] == pytest.approx(math.radians(20.0))
+    slave.close()
+
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_refused_parameter_values_leave_the_fmu_running(fmus, fmi):
+    # out of range before initialization, and a fixed parameter after it: refused (logged), not fatal
+    slave = Slave(fmus[fmi], start={"initial.PIP_deg": 500.0})
+    default = ef.default_params().initial.PIP_deg
+    assert slave.get(["initial.PIP_deg"])[0] == default
+    slave.set({"initial.PIP_deg": 30.0})
+    assert slave.get(["initial.PIP_deg"])[0] == default
+    slave.set({"tendon.FDS.speed": 0.0})  # tunable: accepted
+    assert slave.get(["tendon.FDS.speed"])[0] == 0.0
+    assert np.degrees(slave.step(5)[-1, 1]) == pytest.approx(default, abs=2.0)
+    slave.close()
+
+
+# ----------------------------------------------------------------------------------------------
+# ecos, an independent C++ master (imported in the tests: its library loads libtbb at import)
+
+def fmpy_reference(path, stop_time):
+    return simulate_fmu(str(path), stop_time=stop_time, output_interval=DT, start_values={"stop_at_angle": False})
+
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_ecos_python_api_gives_the_fmpy_result(fmus, fmi):
+    import ecospy
+
+    stop = 0.3
+    ref = fmpy_reference(fmus[fmi], stop)
+    structure = ecospy.EcosSimulationStructure()
+    structure.add_model("finger", str(fmus[fmi]))
+    structure.add_parameter_set("run", {"finger::stop_at_angle": False})
+    rows = []
+    with ecospy.EcosSimulation(structure=structure, step_size=DT) as sim:
+        sim.init(parameter_set="run")
+        for _ in range(round(stop / DT)):
+            rows.append([sim.step()] + [sim.get_real(f"finger::theta_{j}") for j in ef.JOINTS])
+        sim.terminate()
+    rows = np.array(rows)
+    np.testing.assert_allclose(rows[:, 0], ref["time"][1:], atol=1e-12)
+    assert np.abs(np.degrees(rows[:, 1:]) - angles_deg(ref)[1:]).max() < 1e-9
+
+
+def ecos_command(tmp_path):
+    """The ecos executable of ecospy (its wheel ships it without the executable bit) and the environment
+    it needs to host a Python FMU: libpython preloaded, this interpreter's prefix."""
+    import ecospy
+
+    source = Path(ecospy.__file__).parent / "binaries" / "ecos"
+    libpython = Path(sysconfig.get_config_var("LIBDIR") or "", sysconfig.get_config_var("LDLIBRARY") or "")
+    if sys.platform != "linux" or not source.is_file() or libpython.suffix != ".so" or not libpython.is_file():
+        pytest.skip("needs Linux, ecospy's ecos binary and a shared libpython")
+    exe = tmp_path / "ecos"
+    shutil.copy(source, exe)
+    exe.chmod(exe.stat().st_mode | stat.S_IXUSR)
+    env = dict(os.environ, LD_PRELOAD=str(libpython), PYTHONHOME=sys.base_prefix,
+               PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    return exe, env
+
+
+def read_ecos_csv(path, instance):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    head = [h.strip() for h in rows[0]]
+    cols = [head.index("time")] + [head.index(f"{instance}::theta_{j}[REAL]") for j in ef.JOINTS]
+    return np.array([[float(r[c]) for c in cols] for r in rows[1:]])
+
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_ecos_command_line_gives_the_fmpy_result(fmus, tmp_path, fmi):
+    exe, env = ecos_command(tmp_path)
+    stop = 0.3
+    proc = subprocess.run([str(exe), "simulate", "--path", str(fmus[fmi]), "--stepSize", str(DT),
+                           "--stopTime", str(stop)], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    data = read_ecos_csv(tmp_path / f"{fmus[fmi].stem}.csv", "instance")
+    ref = fmpy_reference(fmus[fmi], stop)
+    n = len(data)
+    assert n >= round(stop / DT) - 1
+    np.testing.assert_allclose(data[:, 0], ref["time"][:n], atol=1e-9)
+    # the CSV holds 6 decimals of rad
+    assert np.abs(data[:, 1:] - np.column_stack([ref[f"theta_{j}"][:n] for j in ef.JOINTS])).max() < 1e-6
+
+
+# ----------------------------------------------------------------------------------------------
+# closed loop and documentation
+
+@pytest.mark.slow
+def test_closed_loop_ssp_reaches_the_target_in_fmpy_and_ecos(tmp_path):
+    sys.path.insert(0, str(ROOT / "examples" / "closed_loop"))
+    try:
+        import closed_loop
+    finally:
+        sys.path.pop(0)
+    summary = closed_loop.run(tmp_path)
+    assert validate_fmu(str(tmp_path / "controller.fmu")) == []
+    target = summary["target_deg"]
+    for master, final in summary["final_PIP_deg"].items():
+        assert abs(final - target) < 0.5, (master, final)
+        r = summary["results"][master]
+        assert np.degrees(r["theta_PIP"][0]) < target - 30  # it started far away
+        assert np.degrees(r["theta_PIP"].max()) < target + 2  # and did not overshoot much
+    assert abs(summary["final_PIP_deg"]["fmpy"] - summary["final_PIP_deg"]["ecos"]) < 0.2
+
+
+def test_docs_list_every_variable():
+    text = (ROOT / "docs" / "FMU.md").read_text()
+    rows = set(re.findall(r"^\| `([^`]+)` \|", text, flags=re.M))
+    assert rows == {v.name for v in fmu_variables()} | {"time"}
