@@ -5,7 +5,7 @@
 to the next, read outputs, save and restore the complete state. :class:`FmuCore` adds what an FMU needs on
 top (named parameters, start values, lazy model build, the stop request) and :func:`fmu_variables` lists
 every FMU variable with causality, unit and description; the pythonfmu / pythonfmu3 slaves in
-``exufinger/fmu/`` only translate those into FMI variables.
+``fmu/`` (the package ``exufinger.fmu``) only translate those into FMI variables.
 
 Length drive, input reconstruction. The master samples the shortening u_k [m] at communication point
 t_k. Inside the step [t_k, t_k + dt] the prescribed shortening moves linearly from its current value

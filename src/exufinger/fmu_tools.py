@@ -1,7 +1,7 @@
 """Build and check the finger FMU: ``exufinger fmu build`` and ``exufinger fmu check``.
 
-The slave sources are package data in ``exufinger/fmu/`` (one module per FMI version, each a thin shell
-over :class:`exufinger.cosim.FmuCore`); :func:`build_fmu` packs one with pythonfmu (FMI 2.0) or
+The slave sources are the top-level ``fmu/`` folder, installed as the package ``exufinger.fmu`` (one
+module per FMI version, each a thin shell over :class:`exufinger.cosim.FmuCore`); :func:`build_fmu` packs one with pythonfmu (FMI 2.0) or
 pythonfmu3 (FMI 3.0) and stores the complete parameter set it was built with in the FMU's resources, so
 that the FMU keeps its numbers when the package defaults change. See docs/FMU.md.
 """
@@ -34,7 +34,7 @@ def slave_source(fmi: int) -> Path:
     """Path of the slave source for FMI version ``fmi`` (2 or 3)."""
     if fmi not in SLAVES:
         raise ValueError(f"FMI version must be 2 or 3, not {fmi!r}")
-    return Path(str(resources.files("exufinger").joinpath("fmu", SLAVES[fmi])))
+    return Path(str(resources.files("exufinger.fmu").joinpath(SLAVES[fmi])))
 
 
 def load_resource_params(path: Path) -> Params:

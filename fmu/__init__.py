@@ -1,0 +1,2 @@
+"""FMU slave sources (installed as the package ``exufinger.fmu``): one thin pythonfmu/pythonfmu3 shell per FMI
+version over :class:`exufinger.cosim.FingerCoSim`. Build with ``exufinger fmu build [--fmi 2|3]``."""
