@@ -1,0 +1,234 @@
+"""Tendon moment arms of the model, -dL/dtheta, against anatomical values from the literature.
+
+The path length L is the Exudyn reeving system's own ``Distance`` output, evaluated with the bodies
+placed at the requested joint angles (no simulation), and differentiated by central differences. So
+the arms are those the simulated ropes act with, whatever the routing: constant (the sheave radius)
+while a joint's sheave is present, varying with the posture where a rope bowstrings.
+
+``exufinger moment-arms [SCENARIO] [--json] [--out DIR]`` prints them over each joint's range (the other
+joints at the initial posture) beside the literature values and writes a plot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import exudyn as exu
+import numpy as np
+
+from .model import build_model
+from .params import JOINTS, SEGMENTS, TENDON_JOINTS, TENDONS, Params
+from .routing import segment_poses, to_world
+
+RANGE_DEG = (0.0, 80.0)
+"""Flexion range over which the arms are tabulated and compared [deg]: the range of the MyoHand values."""
+
+DELTA = 1e-5
+"""Central-difference step [rad]."""
+
+
+@dataclass(frozen=True)
+class LiteratureValue:
+    source: str
+    low: float
+    """[m]"""
+    high: float
+    """[m]; equal to ``low`` for a single reported value."""
+
+
+LITERATURE: dict[tuple[str, str], tuple[LiteratureValue, ...]] = {
+    (tendon, joint): (LiteratureValue("Ketchum et al. 1978", k, k),
+                      LiteratureValue("An et al. 1979 (tendon offset)", a, a),
+                      LiteratureValue("MuJoCo MyoHand index finger, 0-80 deg", m_lo, m_hi))
+    for (tendon, joint), (k, a, m_lo, m_hi) in {
+        ("FDS", "MCP"): (12.1e-3, 9.4e-3, 8.7e-3, 13.6e-3),
+        ("FDS", "PIP"): (8.3e-3, 6.1e-3, 4.8e-3, 6.2e-3),
+        ("FDP", "MCP"): (10.1e-3, 7.6e-3, 9.6e-3, 14.3e-3),
+        ("FDP", "PIP"): (9.8e-3, 8.1e-3, 6.9e-3, 10.4e-3),
+        ("FDP", "DIP"): (6.5e-3, 4.9e-3, 4.4e-3, 6.1e-3),
+    }.items()
+}
+"""Moment arms [m] of the index-finger flexors as collected in the project's field notes
+(/work/shared/FIELD_NOTES.md): Ketchum, Brand, Thompson & Pearson (1978), J Hand Surg 3:571-578;
+An, Chao, Cooney & Linscheid (1979), J Biomech 12:775-788 (tendon offsets from the joint centres);
+the MuJoCo MyoHand model (MyoSuite), index finger between 0 and 80 deg of flexion."""
+
+
+def bounds(tendon: str, joint: str) -> tuple[float, float]:
+    """The anatomically defensible range [m]: from the smallest to the largest literature value."""
+    values = LITERATURE[(tendon, joint)]
+    return min(v.low for v in values), max(v.high for v in values)
+
+
+class PathLengths:
+    """Exudyn path length of each tendon at given joint angles, from one built model."""
+
+    def __init__(self, params: Params):
+        self.params = params
+        self.model = build_model(params)
+        mbs = self.model.mbs
+        # node coordinates are displacements from the reference: centre of mass and rotation at t = 0
+        self._ref = np.array(mbs.systemData.GetODE2Coordinates(exu.ConfigurationType.Reference))
+        self._index = {s: mbs.GetNodeODE2Index(self.model.nodes[s]) for s in SEGMENTS[1:]}
+
+    def length(self, tendon: str, angles_rad) -> float:
+        """Path length [m] of ``tendon`` with joint flexion ``angles_rad`` (MCP, PIP, DIP) [rad]."""
+        poses = segment_poses(self.params, angles_rad)
+        q = np.zeros_like(self._ref)
+        for s in SEGMENTS[1:]:
+            com = to_world(poses[s], (self.params.segment.phalanx(s).com, 0.0))
+            i = self._index[s]
+            q[i: i + 3] = np.array([com[0], com[1], poses[s][1]]) - self._ref[i: i + 3]
+        self.model.mbs.systemData.SetODE2Coordinates(q, exu.ConfigurationType.Current)
+        return self.model.rope_length(tendon)
+
+
+def moment_arms(params: Params, tendon: str, joint: str, angles, posture=None,
+                lengths: PathLengths | None = None) -> np.ndarray:
+    """Moment arm -dL/dtheta [m] of ``tendon`` at ``joint`` for each flexion angle in ``angles`` [rad], the
+    other joints at ``posture`` (MCP, PIP, DIP) [rad] (default: the initial posture of ``params``).
+
+    Raises ValueError where the path length jumps (a sheave wrap passing through 2*pi: the posture is
+    outside what the routing can represent)."""
+    lengths = lengths or PathLengths(params)
+    base = np.radians(params.initial.angles_deg()) if posture is None else np.array(posture, dtype=float)
+    k = JOINTS.index(joint)
+    smallest_radius = min([el.radius for el in lengths.model.paths[tendon] if el.radius > 0] or [math.inf])
+    out = []
+    for a in np.atleast_1d(np.asarray(angles, dtype=float)):
+        lo, hi = base.copy(), base.copy()
+        lo[k], hi[k] = a - DELTA, a + DELTA
+        l_lo, l_hi = lengths.length(tendon, lo), lengths.length(tendon, hi)
+        if abs(l_hi - l_lo) > math.pi * smallest_radius:
+            raise ValueError(f"{tendon} path length jumps at {joint} = {math.degrees(a):.1f} deg: the posture is "
+                             f"outside the range its sheaves can wrap")
+        out.append(-(l_hi - l_lo) / (2 * DELTA))
+    return np.array(out)
+
+
+def table(params: Params, n: int = 17) -> dict[str, Any]:
+    """Every crossed joint's arm over :data:`RANGE_DEG` [mm], with the literature bounds and whether the
+    model stays inside them (JSON-ready)."""
+    angles_deg = np.linspace(RANGE_DEG[0], RANGE_DEG[1], n)
+    lengths = PathLengths(params)
+    arms: dict[str, dict[str, list[float]]] = {}
+    check: dict[str, dict[str, Any]] = {}
+    for tendon in TENDONS:
+        arms[tendon], check[tendon] = {}, {}
+        for joint in TENDON_JOINTS[tendon]:
+            values = moment_arms(params, tendon, joint, np.radians(angles_deg), lengths=lengths) * 1e3
+            lo, hi = bounds(tendon, joint)
+            arms[tendon][joint] = [round(float(v), 6) for v in values]
+            check[tendon][joint] = {
+                "min_mm": round(float(values.min()), 6), "max_mm": round(float(values.max()), 6),
+                "bounds_mm": [round(lo * 1e3, 6), round(hi * 1e3, 6)],
+                # 1 nm of slack for the finite difference
+                "inside": bool(values.min() >= lo * 1e3 - 1e-6 and values.max() <= hi * 1e3 + 1e-6),
+                "literature": [{"source": v.source, "low_mm": round(v.low * 1e3, 6), "high_mm": round(v.high * 1e3, 6)}
+                               for v in LITERATURE[(tendon, joint)]],
+            }
+    return {"angles_deg": [float(a) for a in angles_deg],
+            "posture_deg": dict(zip(JOINTS, params.initial.angles_deg())),
+            "moment_arm_mm": arms, "check": check}
+
+
+def plot(data: dict[str, Any], path: str | Path, title: str = "") -> Path:
+    """One panel per tendon and joint: the model's arm over the range and the literature values (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pairs = [(t, j) for t in TENDONS for j in TENDON_JOINTS[t]]
+    fig, axes = plt.subplots(1, len(pairs), figsize=(3.0 * len(pairs), 3.4), sharey=True)
+    angles = data["angles_deg"]
+    colors = {"Ketchum": "tab:green", "An": "tab:purple", "MuJoCo": "tab:orange"}
+    for ax, (tendon, joint) in zip(axes, pairs):
+        info = data["check"][tendon][joint]
+        for lit in info["literature"]:
+            color = colors[lit["source"].split()[0]]
+            if lit["high_mm"] > lit["low_mm"]:
+                ax.axhspan(lit["low_mm"], lit["high_mm"], color=color, alpha=0.18, label=lit["source"])
+            else:
+                ax.axhline(lit["low_mm"], color=color, ls="--", lw=1.2, label=lit["source"])
+        for b in info["bounds_mm"]:
+            ax.axhline(b, color="0.4", ls=":", lw=1.0, label="bounds (min/max of the literature)")
+        ax.plot(angles, data["moment_arm_mm"][tendon][joint], "k-", lw=2, label="model (-dL/dtheta)")
+        ax.set_title(f"{tendon} at the {joint}" + ("" if info["inside"] else " (outside)"), fontsize=10)
+        ax.set_xlabel(f"{joint} flexion [deg]")
+        ax.set_xlim(angles[0], angles[-1])
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("moment arm [mm]")
+    axes[0].set_ylim(0, None)
+    handles, labels = axes[0].get_legend_handles_labels()
+    unique = dict(zip(labels, handles))
+    fig.legend(unique.values(), unique.keys(), loc="lower center", ncol=5, fontsize=8, frameon=False)
+    fig.suptitle(title or "Tendon moment arms", fontsize=11)
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def add_commands(sub, common) -> None:
+    """``exufinger moment-arms [SCENARIO] [--json] [--out DIR]``."""
+
+    def run(args: argparse.Namespace) -> int:
+        from .cli import _check_writable, base_params, overrides_of, print_json
+        from .params import with_overrides
+        from .result import write_atomic
+        from .simulate import scenario_params
+
+        if args.scenario:
+            params = scenario_params(args.scenario, base_params(args), overrides_of(args))
+        else:
+            params = with_overrides(base_params(args), overrides_of(args))
+        if args.out:
+            _check_writable(Path(args.out))
+        data = {"scenario": args.scenario, **table(params)}
+        if args.out:
+            out = Path(args.out)
+            stem = f"moment_arms_{args.scenario}" if args.scenario else "moment_arms"
+            data["files"] = {"plot": str(plot(data, out / f"{stem}.png", title=f"Moment arms ({args.scenario or 'defaults'})")),
+                             "json": str(out / f"{stem}.json")}
+            write_atomic(out / f"{stem}.json", json.dumps(data, indent=2) + "\n")
+        if args.json:
+            print_json(data)
+        else:
+            p = data["posture_deg"]
+            print(f"moment arms -dL/dtheta over {RANGE_DEG[0]:g}-{RANGE_DEG[1]:g} deg of flexion [mm] "
+                  f"(other joints at MCP {p['MCP']:g}, PIP {p['PIP']:g}, DIP {p['DIP']:g} deg)")
+            for tendon in TENDONS:
+                for joint in TENDON_JOINTS[tendon]:
+                    c = data["check"][tendon][joint]
+                    lit = "; ".join(f"{v['source']} {_mm(v)}" for v in c["literature"])
+                    print(f"  {tendon} {joint}: {c['min_mm']:6.2f} - {c['max_mm']:6.2f}   bounds {c['bounds_mm'][0]:.1f}"
+                          f" - {c['bounds_mm'][1]:.1f}  {'inside' if c['inside'] else 'OUTSIDE'}   ({lit})")
+            if args.out:
+                print(f"  wrote {data['files']['plot']} and {data['files']['json']}")
+        return 0
+
+    p = sub.add_parser("moment-arms", parents=[common], help="tendon moment arms of the model against the literature",
+                       description="Compute each tendon's moment arm -dL/dtheta [mm] at each joint it crosses over "
+                                   f"{RANGE_DEG[0]:g}-{RANGE_DEG[1]:g} deg of flexion (the other joints at the initial "
+                                   "posture) from the Exudyn path length, and compare with anatomical values "
+                                   "(Ketchum et al. 1978, An et al. 1979, MuJoCo MyoHand).")
+    p.add_argument("scenario", nargs="?", help="apply this scenario's overrides first (default: packaged defaults)")
+    p.add_argument("--json", action="store_true", help="print the table as JSON (arms in mm, angles in deg)")
+    p.add_argument("--out", metavar="DIR", help="write DIR/moment_arms[_SCENARIO].png and .json")
+    p.set_defaults(func=run)
+
+
+def _mm(value: dict[str, Any]) -> str:
+    if value["high_mm"] > value["low_mm"]:
+        return f"{value['low_mm']:g}-{value['high_mm']:g}"
+    return f"{value['low_mm']:g}"

@@ -1,0 +1,30 @@
+"""An independent reference implementation of the exufinger model, for the test suite.
+
+It uses neither Exudyn nor exufinger's model, routing or passive code: its only input is the JSON of
+``exufinger params SCENARIO --json`` (see :func:`load_export`). The chain is written in joint
+coordinates (:mod:`.dynamics`), the tendon paths are rebuilt from the exported path elements
+(:mod:`.geometry`) and the whole is integrated with scipy (:mod:`.integrate`).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from .dynamics import Chain, PassiveTorques, Rope
+from .geometry import moment_arm, path_geometry, segment_frames
+from .integrate import Finger, ReferenceResult, simulate
+
+
+def load_export(scenario: str, overrides: list[str] = ()) -> dict:
+    """The parsed JSON printed by ``exufinger params SCENARIO --json [--set KEY=VALUE ...]``."""
+    args = [sys.executable, "-m", "exufinger.cli", "params", scenario, "--json"]
+    for item in overrides:
+        args += ["--set", item]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=120, check=True)
+    return json.loads(proc.stdout)
+
+
+__all__ = ["Chain", "PassiveTorques", "Rope", "moment_arm", "path_geometry", "segment_frames", "Finger",
+           "ReferenceResult", "simulate", "load_export"]
