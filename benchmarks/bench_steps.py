@@ -52,8 +52,6 @@ def step_once(variant: str, base: ef.Params, t_span: float) -> dict[str, Any]:
     """Build ``variant`` and step it over [0, t_span]; wall time of the stepping only."""
     params = variant_params(variant, base)
     model = ef.build_model(params)
-    for t in ef.TENDONS:
-        model.drive.v[t] = params.tendon.get(t).speed
     if variant == "floor":
         add_linear_springs(model, base)
     stepper = ef.Stepper(model)

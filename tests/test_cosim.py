@@ -53,8 +53,14 @@ def test_input_ramp_and_internal_ramp_reproduce_the_library_run(library_run):
         internal.do_step(internal.time, DT)
         by_ramp.append(joint_angles(internal))
     assert math.degrees(ref[-1, 1] - ref[0, 1]) > 10  # the PIP flexed: the comparison saw real motion
-    for got in (by_input, by_both, np.array(by_ramp)):
-        assert np.abs(np.degrees(got - ref)).max() < 1e-6
+    # the internal ramp is the library run
+    assert np.abs(np.degrees(np.array(by_ramp) - ref)).max() < 1e-6
+    # a sampled input cannot tell the drive its slope during the first two steps (the library's drive
+    # coordinate starts at the shortening speed); the rope is still slack then, but its damping term
+    # DA*dL0/dt sees the different drive velocity: within the 0.2 deg, and 1e-3 deg at the end
+    for got in (by_input, by_both):
+        assert np.abs(np.degrees(got - ref)).max() < 0.2
+        assert np.abs(np.degrees(got[-1] - ref[-1])).max() < 1e-3
 
 
 def test_length_reconstruction_is_continuous_and_exact_for_a_ramp():

@@ -311,7 +311,9 @@ def test_ecos_python_api_gives_the_fmpy_result(fmus, fmi):
         sim.terminate()
     rows = np.array(rows)
     np.testing.assert_allclose(rows[:, 0], ref["time"][1:], atol=1e-12)
-    assert np.abs(np.degrees(rows[:, 1:]) - angles_deg(ref)[1:]).max() < 1e-9
+    # the masters' communication times differ by rounding (ecos accumulates t += dt, up to 1e-12 s); the stiff,
+    # heavily damped rope (DA/EA = 3 ms) amplifies that to about 2e-9 deg
+    assert np.abs(np.degrees(rows[:, 1:]) - angles_deg(ref)[1:]).max() < 1e-7
 
 
 def ecos_command(tmp_path):

@@ -51,8 +51,6 @@ def test_connector_torque_equals_eq1_along_a_run(reading):
 
     params = ef.scenario_params("fig6-passive", overrides={"passive.static_argument": reading, "simulation.t_end": 0.2})
     model = ef.build_model(params)
-    for t in ef.TENDONS:
-        model.drive.v[t] = params.tendon.get(t).speed
     stepper = ef.Stepper(model)
     for k in range(1, 21):
         stepper.advance(0.01 * k)

@@ -118,8 +118,6 @@ def test_recorded_function_applies_eq1_along_a_run():
     (eq. (1) from the rigid-body state and the history): the constraints hold the copies (1e-12 N m)."""
     params = ef.scenario_params("fig6-passive", overrides=symbolic({"simulation.t_end": 0.2}))
     model = ef.build_model(params)
-    for t in ef.TENDONS:
-        model.drive.v[t] = params.tendon.get(t).speed
     item = model.springs["PIP"]
     assert all(model.springs[j] == item for j in ef.JOINTS)
     nodes = model.mbs.GetObject(item)["nodeNumbers"]

@@ -38,16 +38,19 @@ def test_tension_never_negative_beyond_regularisation(name, run_cache):
 
 @pytest.mark.parametrize("name", ["fig6-passive", "fig5-no-passive", "fig7-no-proximal-pulleys"])
 def test_taut_rope_follows_prescribed_shortening(name, run_cache):
-    """Once taut, excursion = shortening - slack up to the rope's elastic stretch T*L/EA (+10 um)."""
+    """Taut for 20 ms or more (the take-up creep has time constant DA/EA = 3 ms): excursion = shortening -
+    slack up to the rope's elastic stretch T*L/EA (+1 um); a slack rope is longer than its path."""
     r = run_cache(name)
     p = r.params
+    settle = int(round(0.020 / p.simulation.output_interval))
     for t in ef.TENDONS:
         taut = r[f"tension_{t}"] > 1e-3
-        assert taut.sum() > 0
+        settled = np.array([taut[max(0, k - settle): k + 1].all() and k >= settle for k in range(len(taut))])
         gap = r[f"shortening_{t}"] - p.tendon.get(t).slack - r[f"excursion_{t}"]
         stretch = r[f"tension_{t}"] * r[f"path_length_{t}"] / p.rope.axial_stiffness
-        assert np.all(np.abs(gap[taut] - stretch[taut]) < 1e-5), np.abs(gap[taut] - stretch[taut]).max()
-        # and a slack rope is genuinely longer than its path
+        if name != "fig5-no-passive":   # without passive torque the ropes go slack and taut again
+            assert settled.sum() >= 20
+        assert np.all(np.abs(gap[settled] - stretch[settled]) < 1e-6), np.abs(gap[settled] - stretch[settled]).max()
         slack = r[f"tension_{t}"] <= 0
         assert np.all(gap[slack] <= 1e-7)
 

@@ -63,7 +63,8 @@ class SimulationError(RuntimeError):
 
 @dataclass
 class Drive:
-    """Shortening of each tendon's proximal end, s(t) = s0 + v*(t - t0) [m], or commanded tension [N]."""
+    """Shortening of each tendon's proximal end, s(t) = s0 + v*(t - t0) [m], or commanded tension [N].
+    In length drive :func:`build_model` starts it at the tendon speeds of the parameters (v [m/s])."""
 
     mode: str = "length"
     s0: dict[str, float] = field(default_factory=lambda: {t: 0.0 for t in TENDONS})
@@ -270,6 +271,9 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
     ground_coord = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=ground_node, coordinate=0))
     ropes, rope_nodes, rope_constraints, rope_loads, paths = {}, {}, {}, {}, {}
     model_drive = Drive(mode=drive)
+    if drive == "length":
+        # the paper's constant-speed shortening; a co-simulation master replaces it step by step
+        model_drive.v = {t: params.tendon.get(t).speed for t in TENDONS}
     sym_drive = SymbolicDrive() if params.simulation.user_functions == "symbolic" else None
     for tname in TENDONS:
         path = tendon_path(params, tname)
@@ -280,8 +284,10 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
             markers.append(_rigid_marker(mbs, segment_body[el.segment], local(el.segment, el.position)))
             radii.append(el.radius)
             axes.Append([0.0, 0.0, el.axis_z])
+        # the drive coordinate starts with the velocity its constraint prescribes (consistent initial state)
+        v0 = model_drive.shortening_rate(tname, 0.0) if drive == "length" else 0.0
         rope_nodes[tname] = mbs.AddNode(NodeGenericODE2(referenceCoordinates=[0.0], initialCoordinates=[0.0],
-                                                        initialCoordinates_t=[0.0], numberOfODE2Coordinates=1))
+                                                        initialCoordinates_t=[v0], numberOfODE2Coordinates=1))
         coord = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=rope_nodes[tname], coordinate=0))
         mbs.AddObject(ObjectMass1D(nodeNumber=rope_nodes[tname], mass=ROPE_COORDINATE_MASS,
                                    visualization=VObjectMass1D(show=False)))

@@ -100,8 +100,6 @@ def run_params(params: Params, scenario: str = "custom",
     call ``model.mbs.Assemble()`` again if it adds any).
     """
     model = build_model(params)
-    for tn in TENDONS:
-        model.drive.v[tn] = params.tendon.get(tn).speed
     if customize is not None:
         customize(model)
     return run_model(model, scenario)
