@@ -1,5 +1,6 @@
 """Shared fixtures: scenario results are computed once per test session."""
 
+import tempfile
 import warnings
 
 import pytest
@@ -7,6 +8,13 @@ import pytest
 import exufinger as ef
 
 warnings.filterwarnings("ignore", category=DeprecationWarning)
+
+
+def pytest_configure(config):
+    # hypothesis writes caches (e.g. unicode data) below its home directory, ./.hypothesis by default
+    from hypothesis.configuration import set_hypothesis_home_dir
+
+    set_hypothesis_home_dir(tempfile.mkdtemp(prefix="exufinger-hypothesis-"))
 
 
 @pytest.fixture(scope="session")

@@ -11,7 +11,6 @@ then a prediction. ``--fit fig6-passive fig5-no-passive`` fits Fig. 5 as well (d
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -219,7 +218,9 @@ def add_commands(sub, common) -> None:
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--prior-weight", type=float, default=0.1,
                    help="weight of the pull toward the middle of each literature range (default 0.1)")
-    p.add_argument("--max-evals", type=int, default=60, help="largest number of Fig. 6 simulations (default 60)")
+    p.add_argument("--max-evals", type=int, default=60,
+                   help="scipy least_squares max_nfev (default 60); the finite-difference Jacobians (5 runs "
+                        "per iteration per fitted scenario) come on top; the default fit takes about 1 minute")
     p.add_argument("--fit", nargs="+", choices=list(TARGETS), default=list(DEFAULT_FIT),
                    help=f"scenarios whose paper results are fitted (default: {' '.join(DEFAULT_FIT)})")
     p.add_argument("--start-from-params", action="store_true",

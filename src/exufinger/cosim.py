@@ -438,7 +438,10 @@ class FmuCore:
         if var.causality == "output":
             raise ValueError(f"{name} is an output")
         if var.causality == "input":
-            self.inputs[name] = float(value)
+            value = float(value)
+            if not math.isfinite(value):
+                raise ValueError(f"input {name} = {value!r}: not finite")
+            self.inputs[name] = value
         elif var.variability == "fixed":
             if self.initialized:
                 raise ValueError(f"{name} is a fixed parameter: it cannot change after initialization")

@@ -9,7 +9,6 @@ one persistent implicit solver; the scenario runner and the FMU's co-simulation 
 from __future__ import annotations
 
 import bisect
-import math
 from dataclasses import dataclass, field
 
 import exudyn as exu

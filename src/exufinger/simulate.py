@@ -8,7 +8,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from .model import FingerModel, SimulationError, Stepper, build_model
-from .params import JOINTS, TENDONS, Params, default_params, with_overrides
+from .params import JOINTS, TENDONS, ParameterError, Params, default_params, with_overrides
 from .result import Result
 from .routing import fingertip
 from .visual import RoutingMonitor
@@ -21,10 +21,16 @@ SLACK_TENSION = 0.0
 def scenario_params(name: str, params: Params | None = None, overrides: Mapping[str, Any] | None = None) -> Params:
     """The resolved parameters of scenario ``name``: base params (packaged defaults if None), then
     ``overrides``, then the scenario's own overrides computed from those (so that e.g. a +50 % radius
-    scenario scales your radius). A key the scenario sets cannot be overridden: it is the experiment."""
+    scenario scales your radius). A key the scenario sets cannot be overridden (ParameterError): it is
+    the experiment."""
     scenario = scenarios.get(name)
     base = with_overrides(params if params is not None else default_params(), overrides)
-    return with_overrides(base, scenario.overrides(base))
+    own = scenario.overrides(base)
+    clashes = [f"{key}: set by scenario {name} (to {own[key]!r}); to change it, start from other base "
+               f"parameters (--params) or use another scenario" for key in (overrides or {}) if key in own]
+    if clashes:
+        raise ParameterError(clashes)
+    return with_overrides(base, own)
 
 
 def _kwargs_to_overrides(kw: Mapping[str, Any]) -> dict[str, Any]:
