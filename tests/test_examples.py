@@ -3,11 +3,6 @@
 import importlib.util
 from pathlib import Path
 
-import numpy as np
-import pytest
-
-import exufinger as ef
-
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 

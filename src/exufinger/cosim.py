@@ -34,10 +34,9 @@ from typing import Any, Mapping
 import exudyn as exu
 import numpy as np
 
-from .model import SimulationError, Stepper, build_model
+from .model import Stepper, build_model
 from .params import JOINTS, TENDONS, Params, default_params, with_overrides
-from .routing import fingertip
-from .simulate import SLACK_TENSION
+from .simulate import Sampler
 
 DRIVES = ("length", "force")
 TIME_TOLERANCE = 1e-9
@@ -206,10 +205,7 @@ class FingerCoSim:
         self.speed: dict[str, float] = {t: self.params.tendon.get(t).speed for t in TENDONS}
         self._ramp = {t: 0.0 for t in TENDONS}
         self._previous: tuple[float, dict[str, float]] | None = None
-        self._last_length = dict(self.model.initial_path_length)
-        radii = [el.radius for t in TENDONS for el in self.model.paths[t] if el.radius > 0]
-        # a rope that jumps over a sheave changes its length by 2*pi*r at once
-        self._jump = math.pi * min(radii) if radii else math.inf
+        self._sampler = Sampler(self.model)
         self.outputs: dict[str, float | bool] = self._compute_outputs()
 
     @property
@@ -281,32 +277,17 @@ class FingerCoSim:
             stepper.h = h
 
     def _compute_outputs(self) -> dict[str, float | bool]:
-        m = self.model
-        t = self.time
-        theta, omega = m.joint_state()
+        row = self._sampler.measure(self.time)
         out: dict[str, float | bool] = {}
-        for i, j in enumerate(JOINTS):
-            out[f"theta_{j}"] = float(theta[i])
-            out[f"omega_{j}"] = float(omega[i])
+        for j in JOINTS:
+            out[f"theta_{j}"], out[f"omega_{j}"] = row[f"theta_{j}"], row[f"omega_{j}"]
         for tn in TENDONS:
-            length = m.rope_length(tn)
-            if abs(length - self._last_length[tn]) > self._jump:
-                raise SimulationError(
-                    f"tendon {tn}: path length jumped by {1e3 * (length - self._last_length[tn]):.2f} mm at "
-                    f"t = {t:.4f} s: the posture left the range its sheaves can wrap", time=t, where=tn)
-            self._last_length[tn] = length
-            tension = m.rope_tension(tn)
-            out[f"tension_{tn}"] = tension
-            out[f"excursion_{tn}"] = m.initial_path_length[tn] - length
-        tip = fingertip(m.params, theta)
-        out["tip_x"], out["tip_y"] = float(tip[0]), float(tip[1])
-        tau = m.passive_torques(t)
-        for i, j in enumerate(JOINTS):
-            out[f"torque_passive_{j}"] = float(tau[i])
-        if not all(math.isfinite(v) for v in out.values()):
-            raise SimulationError(f"non-finite state at t = {t:.4f} s (solver diverged)", time=t)
+            out[f"tension_{tn}"], out[f"excursion_{tn}"] = row[f"tension_{tn}"], row[f"excursion_{tn}"]
+        out["tip_x"], out["tip_y"] = row["tip_x"], row["tip_y"]
+        for j in JOINTS:
+            out[f"torque_passive_{j}"] = row[f"torque_passive_{j}"]
         for tn in TENDONS:
-            out[f"slack_{tn}"] = out[f"tension_{tn}"] <= SLACK_TENSION
+            out[f"slack_{tn}"] = row[f"slack_{tn}"] == 1.0
         return out
 
     # -- state ---------------------------------------------------------------------------------
@@ -335,7 +316,7 @@ class FingerCoSim:
             "speed": dict(self.speed),
             "ramp": dict(self._ramp),
             "previous": None if self._previous is None else [self._previous[0], dict(self._previous[1])],
-            "last_length": dict(self._last_length),
+            "last_length": dict(self._sampler.last_length),
             "outputs": dict(self.outputs),
         }
 
@@ -354,7 +335,7 @@ class FingerCoSim:
         self._ramp = dict(state["ramp"])
         prev = state["previous"]
         self._previous = None if prev is None else (prev[0], dict(prev[1]))
-        self._last_length = dict(state["last_length"])
+        self._sampler.last_length = dict(state["last_length"])
         self.outputs = dict(state["outputs"])
 
     def _restore_exudyn(self, ex: Mapping[str, Any], t: float) -> None:

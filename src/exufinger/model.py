@@ -404,7 +404,7 @@ class Stepper:
         ti.newton.useModifiedNewton = True
         ti.adaptiveStep = True
         ti.minimumStepSize = p.step * 1e-3
-        s.solutionSettings.writeSolutionToFile = False
+        s.solution.file.write = False
         self.settings = s
         self.h = p.step
         self.t = 0.0

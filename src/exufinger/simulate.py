@@ -37,40 +37,42 @@ def _kwargs_to_overrides(kw: Mapping[str, Any]) -> dict[str, Any]:
     return {k.replace("__", "."): v for k, v in kw.items()}
 
 
-class Recorder:
-    """Samples a model's signals into lists."""
+class Sampler:
+    """Reads every signal of :data:`~exufinger.result.SIGNAL_UNITS` from a model, after checking that the
+    posture is inside the range the tendon routing can wrap and that no rope length jumped. The scenario
+    runner (:class:`Recorder`) and the co-simulation class share it."""
 
     def __init__(self, model: FingerModel):
         self.model = model
-        self.time: list[float] = []
-        self.rows: dict[str, list[float]] = {}
-        self._last_length = {t: model.initial_path_length[t] for t in TENDONS}
+        self.last_length = {t: model.initial_path_length[t] for t in TENDONS}
+        """Path length [m] of each rope at the previous measurement (part of a co-simulation state)."""
         radii = [el.radius for t in TENDONS for el in model.paths[t] if el.radius > 0]
         # a rope that jumps over a sheave changes its length by 2*pi*r at once
         self._jump = math.pi * min(radii) if radii else math.inf
         self._routing = RoutingMonitor(model.params, model.paths)
 
-    def sample(self, t: float) -> dict[str, float]:
+    def measure(self, t: float) -> dict[str, float]:
+        """All signals at the model's current state, time ``t`` [s]; raises SimulationError on a fault."""
         m = self.model
         theta, omega = m.joint_state()
         row: dict[str, float] = {}
         for i, j in enumerate(JOINTS):
-            row[f"theta_{j}"] = theta[i]
+            row[f"theta_{j}"] = float(theta[i])
             row[f"theta_{j}_deg"] = math.degrees(theta[i])
-            row[f"omega_{j}"] = omega[i]
+            row[f"omega_{j}"] = float(omega[i])
         problem = self._routing.check(theta)
         if problem is not None:
             hint = " (the initial posture: see initial.MCP_deg, initial.PIP_deg, initial.DIP_deg)" if t == 0.0 else ""
             raise SimulationError(f"{problem[1]} at t = {t:.4f} s{hint}", time=t, where=problem[0])
         for tn in TENDONS:
             length = m.rope_length(tn)
-            if abs(length - self._last_length[tn]) > self._jump:
+            if abs(length - self.last_length[tn]) > self._jump:
                 raise SimulationError(
-                    f"tendon {tn}: path length jumped by {1e3 * (length - self._last_length[tn]):.2f} mm at "
+                    f"tendon {tn}: path length jumped by {1e3 * (length - self.last_length[tn]):.2f} mm at "
                     f"t = {t:.4f} s: the posture (MCP {math.degrees(theta[0]):.1f}, PIP {math.degrees(theta[1]):.1f}, "
                     f"DIP {math.degrees(theta[2]):.1f} deg) left the range its sheaves can wrap "
                     f"(hyperextension beyond the guide margin)", time=t, where=tn)
-            self._last_length[tn] = length
+            self.last_length[tn] = length
             tension = m.rope_tension(tn)
             row[f"tension_{tn}"] = tension
             row[f"path_length_{tn}"] = length
@@ -87,6 +89,20 @@ class Recorder:
             row[f"torque_passive_{j}"] = float(tau[i])
         if not all(math.isfinite(v) for v in row.values()):
             raise SimulationError(f"non-finite state at t = {t:.4f} s (solver diverged)", time=t)
+        return row
+
+
+class Recorder:
+    """Samples a model's signals (:class:`Sampler`) into lists."""
+
+    def __init__(self, model: FingerModel):
+        self.model = model
+        self.sampler = Sampler(model)
+        self.time: list[float] = []
+        self.rows: dict[str, list[float]] = {}
+
+    def sample(self, t: float) -> dict[str, float]:
+        row = self.sampler.measure(t)
         self.time.append(t)
         for k, v in row.items():
             self.rows.setdefault(k, []).append(v)
