@@ -386,7 +386,15 @@ class FmuCore:
 
     def params(self) -> Params:
         """The model parameters: ``base`` with the FMU's parameter values."""
-        return with_overrides(self.base, {key: self.values[key] for key in PARAMETERS})
+        return self._resolved({key: self.values[key] for key in PARAMETERS})
+
+    def _resolved(self, values: Mapping[str, Any]) -> Params:
+        # the FMU samples at its communication points, so simulation.output_interval (a library setting that
+        # must be a multiple of the step) follows simulation.step
+        values = dict(values)
+        if "simulation.step" in values:
+            values["simulation.output_interval"] = values["simulation.step"]
+        return with_overrides(self.base, values)
 
     @property
     def cosim(self) -> FingerCoSim:
@@ -439,7 +447,7 @@ class FmuCore:
     def _check(self, name: str, value: Any) -> None:
         """Raise ValueError (ParameterError) for a value the model would refuse."""
         if name in PARAMETERS:
-            with_overrides(self.base, {**{k: self.values[k] for k in PARAMETERS}, name: value})
+            self._resolved({**{k: self.values[k] for k in PARAMETERS}, name: value})
         elif name == "drive" and value not in DRIVES:
             raise ValueError(f"drive = {value!r}: not one of {', '.join(DRIVES)}")
         elif name == "stop_at_angle" and not isinstance(value, bool):
