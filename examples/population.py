@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 import exufinger as ef
+from exufinger.result import save_figure
 from exufinger.sweep import SweepResult, sweep
 
 LENGTH_SD = {"proximal": 0.003, "middle": 0.002, "distal": 0.001}
@@ -101,7 +102,7 @@ def run(n: int = 300, seed: int = 2002, workers: int = 1, user_functions: str = 
         fig = plot(result)
         if out is not None:
             table.write(out)
-            fig.savefig(Path(out) / "population.png", dpi=120)
+            save_figure(fig, Path(out) / "population.png", dpi=120)
         if show:
             plt.show()
         plt.close(fig)

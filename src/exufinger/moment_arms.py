@@ -23,6 +23,7 @@ import numpy as np
 
 from .model import build_model
 from .params import JOINTS, SEGMENTS, TENDON_JOINTS, TENDONS, Params
+from .result import save_figure
 from .routing import segment_poses, to_world
 
 RANGE_DEG = (0.0, 80.0)
@@ -170,13 +171,10 @@ def plot(data: dict[str, Any], path: str | Path, title: str = "") -> Path:
     fig.legend(unique.values(), unique.keys(), loc="lower center", ncol=5, fontsize=8, frameon=False)
     fig.suptitle(title or "Tendon moment arms", fontsize=11)
     fig.tight_layout(rect=(0, 0.1, 1, 1))
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    try:
+        return save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def add_commands(sub, common) -> None:

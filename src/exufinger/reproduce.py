@@ -21,7 +21,7 @@ import numpy as np
 from . import scenarios
 from .calibrate import DEFAULT_FIT, LITERATURE, PAPER_FIG5, PAPER_FIG6, TOLERANCE, stop_state
 from .params import JOINTS, Params, default_params, with_overrides
-from .result import Result, write_atomic
+from .result import Result, save_figure, write_atomic
 
 PAPER_SENSITIVITY = {  # % change of MCP flexion for +50 %, section 3
     "sens-dip-torque": 0.0, "sens-dip-radius": 0.0,   # "negligible impact"
@@ -226,10 +226,8 @@ def write_figures(res: dict[str, Result], rows: list[Row], out: Path) -> list[Pa
         draw_posture(r.params, np.radians([r.angles_deg(-1)[j] for j in JOINTS]), ax=ax2)
         ax2.set_title(f"posture at t = {r.t_stop:.3f} s")
         fig.tight_layout()
-        p = out / f"{name}.png"
-        fig.savefig(p, dpi=110)
+        paths.append(save_figure(fig, out / f"{name}.png"))
         plt.close(fig)
-        paths.append(p)
     sens = [row for row in rows if row.scenario.startswith("sens-")]
     fig, ax = plt.subplots(figsize=(8, 4))
     x = np.arange(len(sens))
@@ -241,10 +239,8 @@ def write_figures(res: dict[str, Result], rows: list[Row], out: Path) -> list[Pa
     ax.set_title("Sensitivity: +50 % passive torque or joint radius")
     ax.legend()
     fig.tight_layout()
-    p = out / "sensitivity.png"
-    fig.savefig(p, dpi=110)
+    paths.append(save_figure(fig, out / "sensitivity.png"))
     plt.close(fig)
-    paths.append(p)
     return paths
 
 

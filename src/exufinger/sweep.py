@@ -21,7 +21,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,7 +29,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .params import JOINTS, TENDONS, ParameterError, Params, default_params, parse_value
-from .result import write_atomic
+from .result import save_figure, write_atomic
 
 SCHEMA = "exufinger-sweep/1"
 
@@ -176,18 +175,10 @@ class SweepResult:
         axes.flat[0].legend(fontsize=8)
         fig.suptitle(f"exufinger sweep: {self.scenario} ({len(self.rows)} runs)", fontsize=10)
         fig.tight_layout()
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-        os.close(fd)
         try:
-            fig.savefig(tmp, dpi=120)
-            os.replace(tmp, path)
+            return save_figure(fig, path, dpi=120)
         finally:
             plt.close(fig)
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        return path
 
     def write(self, out: str | Path) -> list[Path]:
         """``out``/sweep.csv, sweep.json and sweep.png."""

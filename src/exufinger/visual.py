@@ -19,7 +19,6 @@ import argparse
 import math
 import os
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -27,7 +26,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .params import JOINTS, SEGMENTS, TENDONS, Params, with_overrides
-from .result import FILE_MODE, Result
+from .result import Result, replace_atomically
 from .routing import PathElement, joint_centres, segment_poses, tendon_path, to_world
 
 TENDON_COLORS = {"FDS": "tab:blue", "FDP": "tab:red"}
@@ -355,23 +354,6 @@ def plot_angles(result: Result, ax=None, *, color: str = "k", label: str | None 
 ANIMATION_FORMATS = (".gif", ".mp4")
 
 
-def _replace_atomically(out: Path, write) -> Path:
-    """Call ``write(tmp_path)`` for a temporary file beside ``out`` (same suffix), then move it into place."""
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=out.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, FILE_MODE)
-        os.replace(tmp, out)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return out
-
-
 def animation_writer(out_path: str | Path, fps: float):
     """The matplotlib writer for ``out_path``: pillow for .gif, ffmpeg for .mp4 (VisualError if absent)."""
     from matplotlib import animation
@@ -438,7 +420,7 @@ def animate(result: Result, out_path: str | Path, fps: float = 15.0, slowdown: f
     anim = FuncAnimation(fig, frame, frames=len(times), blit=False)
     bar = Progress(len(times), f"animate {result.scenario}", force=show_progress)
     try:
-        return _replace_atomically(Path(out_path), lambda tmp: anim.save(
+        return replace_atomically(Path(out_path), lambda tmp: anim.save(
             tmp, writer=writer, dpi=dpi, progress_callback=lambda i, n: bar.update()))
     finally:
         bar.close()
@@ -510,7 +492,7 @@ def render(result: Result, out_path: str | Path, time: float | None = None, size
     if Path(out_path).suffix.lower() != ".png":
         raise VisualError(f"{out_path}: the image is written as PNG; give a .png file name")
     image = render_image(result, time, size)
-    return _replace_atomically(Path(out_path), lambda tmp: matplotlib.image.imsave(tmp, image, format="png"))
+    return replace_atomically(Path(out_path), lambda tmp: matplotlib.image.imsave(tmp, image, format="png"))
 
 
 def display_available() -> bool:
