@@ -5,6 +5,7 @@ the FMI 3 slave. The FMU runs in the host's Python, which must have exufinger in
 """
 
 import ctypes
+import math
 from functools import partial
 from pathlib import Path
 
@@ -19,9 +20,15 @@ from pythonfmu.enums import Fmi2Status  # noqa: E402
 import exufinger  # noqa: E402
 from exufinger.cosim import FmuCore, default_experiment, fmu_variables  # noqa: E402
 from exufinger.fmu_tools import PARAMS_RESOURCE, complete_fmi2_description, load_resource_params  # noqa: E402
-from exufinger.model import SimulationError  # noqa: E402
 
 TYPES = {"Real": Real, "Boolean": Boolean, "String": String}
+FALLBACK = {"Real": math.nan, "Boolean": False, "String": ""}
+"""Value returned by a getter that failed (after logging the error)."""
+
+# Every method pythonfmu calls catches its exceptions: pythonfmu turns an uncaught one into fmi2Fatal and
+# drops the Python object, after which the next call on the instance can crash the host. pythonfmu gives a
+# slave two statuses besides fatal: a setter, getter or mode change returns fmi2OK (a refused value is
+# logged with status error), doStep returns fmi2OK (True) or fmi2Discard (False, logged).
 
 
 class ExufingerFingerFMI2(Fmi2Slave):
@@ -40,35 +47,62 @@ class ExufingerFingerFMI2(Fmi2Slave):
             setter = None if var.causality == "output" else partial(self._set, var.name)
             self.register_variable(TYPES[var.type](
                 var.name, causality=Fmi2Causality[var.causality], variability=Fmi2Variability[var.variability],
-                description=var.description, getter=partial(self.core.get, var.name), setter=setter))
+                description=var.description, getter=partial(self._get, var.name, FALLBACK[var.type]),
+                setter=setter))
+
+    def _log(self, message, status):
+        # pythonfmu passes the message to the FMI 2 logger as its printf format: escape %
+        self.log(str(message).replace("%", "%%"), status)
+
+    def _get(self, name, fallback):
+        try:
+            return self.core.get(name)
+        except Exception as exc:
+            self._log(f"{name} could not be read: {exc}", Fmi2Status.error)
+            return fallback
 
     def _set(self, name, value):
-        # an exception here would be fmi2Fatal in pythonfmu and end every instance: refuse, report, go on
+        # refused values are reported (status error) and ignored, not fatal (see above)
         try:
-            self.core.set(name, value)
-        except ValueError as exc:
-            self.log(str(exc), Fmi2Status.error)
+            warning = self.core.set(name, value)
+        except Exception as exc:
+            self._log(str(exc), Fmi2Status.error)
+            return
+        if warning:
+            self._log(warning, Fmi2Status.warning)
 
     def exit_initialization_mode(self):
-        self.core.exit_initialization_mode()
+        try:
+            self.core.exit_initialization_mode()
+        except Exception as exc:  # the error state: every doStep is refused
+            self._log(str(exc), Fmi2Status.error)
 
     def do_step(self, current_time, step_size):
-        # the stop is requested one call after the step that reached the stop angle: pythonfmu reports a
-        # refused step as ending at current_time, and the outputs already show the stop posture
-        if self.core.stop_requested:
-            return False
+        # fmi2Discard for every step that did not complete: refused (bad inputs or communication point; then
+        # nothing changed), failed (the FMU is then in its error state and refuses every later step) or the
+        # stop request. The stop is requested one call after the step that reached the stop angle: pythonfmu
+        # reports a refused step as ending at current_time, and the outputs already show the stop posture
         try:
+            if self.core.stop_requested:
+                return False
             self.core.do_step(current_time, step_size)
-        except (SimulationError, ValueError) as exc:
-            self.log(str(exc), Fmi2Status.error)
+        except Exception as exc:
+            self._log(str(exc), Fmi2Status.error)
             return False
         return True
 
     def _get_fmu_state(self):
-        return self.core.get_state()
+        try:
+            return self.core.get_state()
+        except Exception as exc:
+            self._log(f"the FMU state could not be saved: {exc}", Fmi2Status.error)
+            return None
 
     def _set_fmu_state(self, state):
-        self.core.set_state(state)
+        try:
+            self.core.set_state(state)
+        except Exception as exc:
+            self._log(str(exc), Fmi2Status.error)
 
     def to_xml(self, model_options=dict()):
         return complete_fmi2_description(super().to_xml(model_options), fmu_variables(self.core.base))

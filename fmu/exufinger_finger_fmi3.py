@@ -5,6 +5,7 @@ the FMI 2 slave. The FMU runs in the host's Python, which must have exufinger in
 """
 
 import ctypes
+import math
 from functools import partial
 from pathlib import Path
 
@@ -19,9 +20,15 @@ from pythonfmu3 import (Boolean, DefaultExperiment, Fmi3Causality, Fmi3Slave, Fm
 import exufinger  # noqa: E402
 from exufinger.cosim import UNITS, FmuCore, default_experiment, fmu_variables  # noqa: E402
 from exufinger.fmu_tools import PARAMS_RESOURCE, load_resource_params  # noqa: E402
-from exufinger.model import SimulationError  # noqa: E402
 
 TYPES = {"Real": Float64, "Boolean": Boolean, "String": String}
+FALLBACK = {"Real": math.nan, "Boolean": False, "String": ""}
+"""Value returned by a getter that failed (after logging the error)."""
+
+# Every method pythonfmu3 calls catches its exceptions: pythonfmu3 turns an uncaught one into fmi3Fatal
+# and drops the Python object, after which the next call on the instance can crash the host. A setter,
+# getter or mode change can only return fmi3OK (a refused value is logged with status error); doStep
+# returns the status of its Fmi3StepResult.
 
 
 class ExufingerFingerFMI3(Fmi3Slave):
@@ -48,28 +55,51 @@ class ExufingerFingerFMI3(Fmi3Slave):
             setter = None if var.causality == "output" else partial(self._set, var.name)
             self.register_variable(TYPES[var.type](
                 var.name, causality=Fmi3Causality[var.causality], variability=Fmi3Variability[var.variability],
-                description=var.description, getter=partial(self.core.get, var.name), setter=setter, **extra))
+                description=var.description, getter=partial(self._get, var.name, FALLBACK[var.type]),
+                setter=setter, **extra))
+
+    def _get(self, name, fallback):
+        try:
+            return self.core.get(name)
+        except Exception as exc:
+            self.log(f"{name} could not be read: {exc}", Fmi3Status.error)
+            return fallback
 
     def _set(self, name, value):
-        # an exception here would be fmi3Fatal in pythonfmu3 and end every instance: refuse, report, go on
+        # refused values are reported (status error) and ignored, not fatal (see above)
         try:
-            self.core.set(name, value)
-        except ValueError as exc:
+            warning = self.core.set(name, value)
+        except Exception as exc:
             self.log(str(exc), Fmi3Status.error)
+            return
+        if warning:
+            self.log(warning, Fmi3Status.warning)
 
     def exit_initialization_mode(self):
-        self.core.exit_initialization_mode()
+        try:
+            self.core.exit_initialization_mode()
+        except Exception as exc:  # the error state: every doStep is refused
+            self.log(str(exc), Fmi3Status.error)
 
     def do_step(self, current_time, step_size):
+        # fmi3Error for every step that did not complete: refused (bad inputs or communication point; then
+        # nothing changed) or failed (the FMU is then in its error state and refuses every later step)
         try:
             self.core.do_step(current_time, step_size)
-        except (SimulationError, ValueError) as exc:
+            return Fmi3StepResult(terminateSimulation=self.core.stop_requested)
+        except Exception as exc:
             self.log(str(exc), Fmi3Status.error)
             return Fmi3StepResult(status=Fmi3Status.error)
-        return Fmi3StepResult(terminateSimulation=self.core.stop_requested)
 
     def _get_fmu_state(self):
-        return self.core.get_state()
+        try:
+            return self.core.get_state()
+        except Exception as exc:
+            self.log(f"the FMU state could not be saved: {exc}", Fmi3Status.error)
+            return None
 
     def _set_fmu_state(self, state):
-        self.core.set_state(state)
+        try:
+            self.core.set_state(state)
+        except Exception as exc:
+            self.log(str(exc), Fmi3Status.error)

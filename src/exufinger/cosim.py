@@ -230,12 +230,19 @@ class FingerCoSim:
         limit = math.radians(sim.stop_angle_deg)
         return any(self.outputs[f"theta_{j}"] >= limit for j in watched)
 
-    def do_step(self, t: float, dt: float) -> None:
-        """Advance from communication point ``t`` [s] by ``dt`` [s] with the current inputs."""
-        if abs(t - self.time) > TIME_TOLERANCE:
+    def check_step(self, t: float, dt: float) -> None:
+        """Raise ValueError if :meth:`do_step` would refuse ``(t, dt)`` (it then changes nothing)."""
+        if not abs(t - self.time) <= TIME_TOLERANCE:
             raise ValueError(f"doStep from t = {t!r} s, but the finger is at t = {self.time!r} s")
-        if not dt > 0:
-            raise ValueError(f"communication step must be positive, got {dt!r} s")
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"communication step must be positive and finite, got {dt!r} s")
+
+    def do_step(self, t: float, dt: float) -> None:
+        """Advance from communication point ``t`` [s] by ``dt`` [s] with the current inputs. A ValueError
+        (see :meth:`check_step`) leaves the finger unchanged; a :class:`~exufinger.model.SimulationError`
+        or any other failure during the integration leaves it in an undefined state (restore a saved
+        state or :meth:`reset`)."""
+        self.check_step(t, dt)
         drive = self.model.drive
         t_now = self.time
         if self.drive == "length":
@@ -370,10 +377,21 @@ class FingerCoSim:
 
 # ----------------------------------------------------------------------------------------------
 
+class FmuError(RuntimeError):
+    """The FMU instance cannot continue: a failed step or model build left it in its error state."""
+
+
 class FmuCore:
     """What one FMU instance holds: parameter and input values by FMU name, and the
     :class:`FingerCoSim`, built when first needed (outputs requested or initialization ends) from
-    ``base`` with the parameter values applied. Fixed parameters are frozen once initialization ends."""
+    ``base`` with the parameter values applied. Fixed parameters are frozen once initialization ends.
+
+    Errors, for the slaves to map to FMI statuses (every method raises, none crashes): :meth:`set` raises
+    ValueError for a refused value (kept: the previous value); a refused non-finite input also makes
+    :meth:`do_step` refuse until that input is set to a finite value. :meth:`do_step` raises ValueError
+    for a refused step (nothing computed) and :class:`FmuError` once a step or the model build failed:
+    ``error`` then holds the reason and every later step is refused, until :meth:`set_state` restores
+    a state (or the instance is reset, which makes a new one)."""
 
     def __init__(self, base: Params | None = None):
         self.base = base if base is not None else default_params()
@@ -382,6 +400,10 @@ class FmuCore:
         self.values.update({name: start for name, (_, start, _) in FMU_PARAMETERS.items()})
         self.inputs: dict[str, float] = {name: 0.0 for name in INPUTS}
         self.initialized = False
+        self.error: str | None = None
+        """Why the instance is in its error state (None: it is not)."""
+        self.refused_inputs: dict[str, str] = {}
+        """Input name -> message, for inputs whose last value was refused (not finite)."""
         self._cosim: FingerCoSim | None = None
 
     def params(self) -> Params:
@@ -422,14 +444,24 @@ class FmuCore:
             return self.inputs[name]
         return self.cosim.outputs[name]
 
-    def set(self, name: str, value: Any) -> None:
+    def set(self, name: str, value: Any) -> str | None:
+        """Set a parameter or input. Raises ValueError for a refused value; returns a warning message for
+        an accepted value worth a warning (a force input turning negative, which acts as 0), else None."""
         var = self.variables[name]
+        warning = None
         if var.causality == "output":
             raise ValueError(f"{name} is an output")
         if var.causality == "input":
             value = float(value)
             if not math.isfinite(value):
-                raise ValueError(f"input {name} = {value!r}: not finite")
+                message = (f"input {name} = {value!r}: not finite; refused (it keeps {self.inputs[name]!r}), "
+                           f"and doStep is refused until {name} is set to a finite value")
+                self.refused_inputs[name] = message
+                raise ValueError(message)
+            self.refused_inputs.pop(name, None)
+            if name.startswith("force_") and value < 0 <= self.inputs[name]:
+                warning = (f"input {name} = {value!r} N is negative: the force drive applies 0 N while it stays "
+                           f"negative (a rope cannot push)")
             self.inputs[name] = value
         elif var.variability == "fixed":
             if self.initialized:
@@ -437,12 +469,13 @@ class FmuCore:
             self._check(name, value)
             self.values[name] = value
             self._cosim = None  # rebuilt with the new value when next needed
-            return
+            return None
         else:
             self._check(name, float(value))
             self.values[name] = float(value)
         if self._cosim is not None:
             self._push()
+        return warning
 
     def _check(self, name: str, value: Any) -> None:
         """Raise ValueError (ParameterError) for a value the model would refuse."""
@@ -454,11 +487,30 @@ class FmuCore:
             raise ValueError(f"stop_at_angle = {value!r}: expected true or false")
 
     def exit_initialization_mode(self) -> None:
-        self.cosim
         self.initialized = True
+        try:
+            self.cosim
+        except Exception as exc:
+            self.error = f"the model could not be built from the parameters: {exc}"
+            raise FmuError(self.error) from exc
 
     def do_step(self, t: float, dt: float) -> None:
-        self.cosim.do_step(t, dt)
+        if self.error is not None:
+            raise FmuError(f"doStep refused: the FMU is in its error state ({self.error}); reset it or "
+                           f"restore a saved state")
+        if self.refused_inputs:
+            raise ValueError("doStep refused: " + "; ".join(self.refused_inputs.values()))
+        try:
+            cosim = self.cosim
+        except Exception as exc:
+            self.error = f"the model could not be built from the parameters: {exc}"
+            raise FmuError(self.error) from exc
+        cosim.check_step(t, dt)  # a refused step changes nothing
+        try:
+            cosim.do_step(t, dt)
+        except Exception as exc:
+            self.error = f"the step from t = {t!r} s by {dt!r} s failed: {exc}"
+            raise FmuError(self.error) from exc
 
     @property
     def stop_requested(self) -> bool:
@@ -467,9 +519,20 @@ class FmuCore:
 
     def get_state(self) -> dict[str, Any]:
         return {"values": dict(self.values), "inputs": dict(self.inputs), "initialized": self.initialized,
-                "cosim": None if self._cosim is None else self._cosim.get_state()}
+                "error": self.error, "cosim": None if self._cosim is None else self._cosim.get_state()}
 
     def set_state(self, state: Mapping[str, Any]) -> None:
+        """Restore a state of :meth:`get_state`, error state included: restoring a state saved before a
+        failure ends the error state; a failed restore starts it."""
+        try:
+            self._set_state(state)
+        except Exception as exc:
+            self.error = f"the FMU state could not be restored: {exc}"
+            raise FmuError(self.error) from exc
+        self.error = state.get("error")
+        self.refused_inputs = {}
+
+    def _set_state(self, state: Mapping[str, Any]) -> None:
         rebuild = self._cosim is None or dict(state["values"]) != self.values
         self.values, self.inputs = dict(state["values"]), dict(state["inputs"])
         self.initialized = state["initialized"]

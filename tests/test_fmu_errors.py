@@ -1,0 +1,217 @@
+"""The finger FMU's error handling, through fmpy's low-level API, FMI 2.0 and 3.0: bad inputs and
+parameters, failed and refused steps, steps after an error. Nothing may be fatal or crash the host.
+
+What pythonfmu / pythonfmu3 allow a Python slave: setters, getters and mode changes return OK (a refused
+value is logged with status error); doStep returns OK or Discard (FMI 2) and any status (FMI 3). fmpy
+raises FMICallException for a status above warning."""
+
+import math
+import shutil
+
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+from fmpy.fmi3 import FMU3Slave
+
+from exufinger.fmu_tools import build_fmu
+
+VERSIONS = (2, 3)
+OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
+FAILED_STEP = {2: DISCARD, 3: ERROR}
+"""The status of a doStep that did not complete: pythonfmu's FMI 2 doStep knows only OK and Discard."""
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fmu-errors")
+    return {v: build_fmu(out, fmi=v) for v in VERSIONS}
+
+
+class Slave:
+    """One instance through fmpy's FMU2Slave / FMU3Slave, its log messages in ``log``."""
+
+    def __init__(self, path):
+        md = read_model_description(str(path))
+        self.v3 = md.fmiVersion.startswith("3")
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.types = {v.name: v.type for v in md.modelVariables}
+        self.unzipdir = extract(str(path))
+        self.log = []
+        self.fmu = (FMU3Slave if self.v3 else FMU2Slave)(
+            guid=md.guid, unzipDirectory=self.unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName="finger")
+        if self.v3:
+            self.fmu.instantiate(loggingOn=True, logMessage=lambda env, status, cat, msg: self._record(status, msg))
+        else:
+            from fmpy.logging import addLoggerProxy
+            from ctypes import byref
+
+            cb = fmi2CallbackFunctions()
+            cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: self._record(status, msg))
+            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            addLoggerProxy(byref(cb))
+            self._callbacks = cb
+            self.fmu.instantiate(loggingOn=True, callbacks=cb)
+            self.fmu.setupExperiment(startTime=0.0)
+
+    def _record(self, status, msg):
+        self.log.append((status, msg.decode()))
+
+    def messages(self):
+        out, self.log = self.log, []
+        return out
+
+    def init(self, start=None):
+        self.set(start or {})
+        if self.v3:
+            self.fmu.enterInitializationMode(startTime=0.0)
+        else:
+            self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+
+    def set(self, values):
+        for name, value in values.items():
+            vr, kind = [self.vr[name]], self.types[name]
+            if kind == "Boolean":
+                self.fmu.setBoolean(vr, [value])
+            elif kind == "String":
+                self.fmu.setString(vr, [value])
+            else:
+                (self.fmu.setFloat64 if self.v3 else self.fmu.setReal)(vr, [value])
+
+    def get(self, name):
+        return (self.fmu.getFloat64 if self.v3 else self.fmu.getReal)([self.vr[name]])[0]
+
+    def step(self, t, dt):
+        """Status of doStep(t, dt)."""
+        try:
+            self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
+        except FMICallException as exc:
+            return exc.status
+        return OK
+
+    def get_state(self):
+        return self.fmu.getFMUState() if self.v3 else self.fmu.getFMUstate()
+
+    def set_state(self, state):
+        (self.fmu.setFMUState if self.v3 else self.fmu.setFMUstate)(state)
+
+    def close(self):
+        self.fmu.terminate()  # after any of the errors below: no crash, status OK
+        self.fmu.freeInstance()
+        shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+
+@pytest.fixture(params=VERSIONS)
+def slave(request, fmus):
+    s = Slave(fmus[request.param])
+    s.fmi = request.param
+    yield s
+    s.close()
+
+
+def errors(messages):
+    return [m for status, m in messages if status == ERROR]
+
+
+def test_nan_input_is_refused_and_the_next_step_too(slave):
+    slave.init({"drive": "force"})
+    assert slave.step(0.0, 1e-3) == OK
+    slave.messages()
+    slave.set({"force_FDS": 0.5})
+    slave.set({"force_FDS": math.nan})
+    (message,) = errors(slave.messages())
+    assert "force_FDS" in message and "nan" in message
+    assert slave.get("force_FDS") == 0.5  # refused: the previous value stays
+    assert slave.step(1e-3, 1e-3) == FAILED_STEP[slave.fmi]
+    (message,) = errors(slave.messages())
+    assert "doStep refused" in message and "force_FDS" in message
+    assert slave.step(1e-3, 1e-3) == FAILED_STEP[slave.fmi]  # still refused
+    slave.messages()
+    slave.set({"force_FDS": 0.5})  # a finite value ends the refusal; nothing was computed meanwhile
+    assert slave.step(1e-3, 1e-3) == OK
+    assert not errors(slave.messages())
+
+
+def test_infinite_shortening_input_is_refused(slave):
+    slave.init()
+    slave.set({"shortening_FDP": math.inf})
+    assert "shortening_FDP" in errors(slave.messages())[0]
+    assert slave.step(0.0, 1e-3) == FAILED_STEP[slave.fmi]
+    slave.set({"shortening_FDP": 0.0})
+    assert slave.step(0.0, 1e-3) == OK
+
+
+def test_negative_force_warns_once_and_acts_as_zero(slave):
+    slave.init({"drive": "force"})
+    slave.set({"force_FDS": -1.0})
+    (warning,) = slave.messages()
+    assert warning[0] == WARNING and "force_FDS" in warning[1] and "0 N" in warning[1]
+    slave.set({"force_FDS": -2.0})  # still negative: no new warning
+    assert slave.messages() == []
+    for k in range(5):
+        assert slave.step(k * 1e-3, 1e-3) == OK
+    assert slave.get("force_FDS") == -2.0
+    assert slave.get("tension_FDS") <= 1e-6  # a rope cannot push
+    assert slave.messages() == []
+
+
+def test_out_of_range_parameters_at_initialization_are_refused(slave):
+    slave.set({"initial.PIP_deg": 500.0, "simulation.step": -1.0, "rope.axial_stiffness": math.nan,
+               "drive": "50%s%d"})  # a printf directive in a message must not reach the FMI 2 logger as one
+    found = errors(slave.messages())
+    assert len(found) == 4
+    assert "initial.PIP_deg = 500.0" in found[0] and "simulation.step = -1.0" in found[1]
+    assert "rope.axial_stiffness" in found[2] and "'50%s%d'" in found[3]
+    slave.init()
+    assert slave.get("initial.PIP_deg") == pytest.approx(math.degrees(slave.get("theta_PIP")))  # the packed value
+    assert slave.step(0.0, 1e-3) == OK
+    slave.set({"initial.PIP_deg": 30.0})  # fixed after initialization
+    assert "fixed parameter" in errors(slave.messages())[0]
+
+
+def test_a_refused_communication_point_changes_nothing(slave):
+    slave.init()
+    assert slave.step(0.5, 1e-3) == FAILED_STEP[slave.fmi]
+    assert "finger is at t = 0.0" in errors(slave.messages())[0]
+    assert slave.step(0.0, -1e-3) == FAILED_STEP[slave.fmi]
+    assert slave.step(0.0, math.nan) == FAILED_STEP[slave.fmi]
+    assert slave.step(0.0, 1e-3) == OK
+
+
+def test_a_failed_step_is_reported_and_every_later_step_refused(slave):
+    slave.init()
+    assert slave.step(0.0, 1e-3) == OK
+    saved = slave.get_state()
+    theta = slave.get("theta_PIP")
+    slave.messages()
+    slave.set({"shortening_FDS": 0.2})  # 20 cm in 1 ms: a posture the sheaves cannot wrap
+    assert slave.step(1e-3, 1e-3) == FAILED_STEP[slave.fmi]
+    (message,) = errors(slave.messages())
+    assert "the step from t = 0.001 s by 0.001 s failed" in message
+    slave.set({"shortening_FDS": 0.0})
+    for t in (1e-3, 2e-3):
+        assert slave.step(t, 1e-3) == FAILED_STEP[slave.fmi]
+        assert "error state" in errors(slave.messages())[0]
+    assert math.isfinite(slave.get("theta_PIP"))  # outputs stay readable
+    slave.set_state(saved)  # a state saved before the failure ends the error state
+    assert slave.get("theta_PIP") == theta
+    assert slave.step(1e-3, 1e-3) == OK
+    assert not errors(slave.messages())
+
+
+def test_a_communication_step_too_large_for_the_model_is_an_error(slave):
+    slave.init()
+    assert slave.step(0.0, 10.0) == FAILED_STEP[slave.fmi]
+    (message,) = errors(slave.messages())
+    assert "by 10.0 s failed" in message and "solver did not converge" in message
+    assert slave.step(0.0, 1e-3) == FAILED_STEP[slave.fmi]  # no step from the state the failure left
+    assert slave.step(10.0, 1e-3) == FAILED_STEP[slave.fmi]
+    assert "error state" in errors(slave.messages())[-1]
+    slave.fmu.reset()  # a reset ends the error state too
+    slave.init()
+    assert slave.step(0.0, 1e-3) == OK
+
