@@ -431,7 +431,11 @@ class Stepper:
         if model.symbolic_drive is not None:
             model.symbolic_drive.sync(model.drive)
         self.solver = exu.MainSolverImplicitSecondOrder()
-        self.solver.InitializeSolver(mbs, s)
+        try:
+            self.solver.InitializeSolver(mbs, s)
+        except exu.ExudynError as exc:  # e.g. initial accelerations that cannot be computed
+            raise SimulationError(f"solver initialisation failed at t = 0 ({' '.join(str(exc).split())})",
+                                  time=0.0) from None
 
     def advance(self, t_target: float) -> None:
         """Integrate from the current time to ``t_target`` [s] in steps of ``simulation.step``."""
