@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import exufinger as ef
-from exufinger import visual
+from exufinger import routing
 from exufinger.cli import main
 from exufinger.params import TENDON_JOINTS, ParameterError, to_dict, to_toml, with_overrides
 from exufinger.result import write_atomic
@@ -289,11 +289,11 @@ def test_os_errors_while_writing_are_one_line(tmp_path, monkeypatch):
 def _hyperextension_limit_deg(params, joint="MCP"):
     """The joint angle [deg] at which the first tendon's sheave wrap there reaches the upper limit."""
     i = ef.JOINTS.index(joint)
-    wrap0 = max(visual.reeving(params, t, np.zeros(3)).wraps[joint] for t in ef.TENDONS if joint in TENDON_JOINTS[t])
-    limit = math.degrees(wrap0 - visual.WRAP_RANGE[1])
+    wrap0 = max(routing.reeving(params, t, np.zeros(3)).wraps[joint] for t in ef.TENDONS if joint in TENDON_JOINTS[t])
+    limit = math.degrees(wrap0 - routing.WRAP_RANGE[1])
     angles = np.zeros(3)
     angles[i] = math.radians(limit + 0.01)
-    assert visual.RoutingMonitor(params).check(angles) is None  # just inside
+    assert routing.RoutingMonitor(params).check(angles) is None  # just inside
     return limit
 
 

@@ -17,6 +17,7 @@ from PIL import Image  # noqa: E402
 
 import exufinger as ef  # noqa: E402
 from exufinger import progress as progress_module  # noqa: E402
+from exufinger import routing  # noqa: E402
 from exufinger import visual  # noqa: E402
 from exufinger.cli import main  # noqa: E402
 from exufinger.params import SEGMENTS  # noqa: E402
@@ -41,7 +42,7 @@ def _posture(params, angles_deg):
 
 @pytest.mark.parametrize("pulleys", ["all", "no-proximal", "none"])
 def test_reeving_length_equals_exudyn_rope_length(pulleys):
-    """visual.reeving reproduces the length Exudyn's reeving system computes, at random postures."""
+    """routing.reeving reproduces the length Exudyn's reeving system computes, at random postures."""
     removed = {"all": [], "no-proximal": ["proximal"], "none": list(SEGMENTS)}[pulleys]
     base = ef.with_overrides(ef.default_params(), {f"routing.pulleys.{s}": False for s in removed})
     rng = np.random.default_rng(7)
@@ -49,7 +50,7 @@ def test_reeving_length_equals_exudyn_rope_length(pulleys):
         p = _posture(base, angles)
         model = ef.build_model(p)
         for t in ef.TENDONS:
-            r = visual.reeving(p, t, np.radians(angles))
+            r = routing.reeving(p, t, np.radians(angles))
             assert r.length == pytest.approx(model.initial_path_length[t], abs=1e-12)
             assert set(r.wraps) == {el.joint for el in tendon_path(p, t) if el.kind == "sheave"}
 
@@ -57,23 +58,23 @@ def test_reeving_length_equals_exudyn_rope_length(pulleys):
 def test_sheave_wrap_falls_one_degree_per_degree_of_flexion():
     """The concentric sheave gives the constant moment arm: its wrap changes exactly with the joint angle."""
     p = ef.default_params()
-    a = visual.reeving(p, "FDP", np.radians([10.0, 20.0, 30.0])).wraps
-    b = visual.reeving(p, "FDP", np.radians([11.0, 22.0, 33.0])).wraps
+    a = routing.reeving(p, "FDP", np.radians([10.0, 20.0, 30.0])).wraps
+    b = routing.reeving(p, "FDP", np.radians([11.0, 22.0, 33.0])).wraps
     for j, d in zip(ef.JOINTS, (1.0, 2.0, 3.0)):
         assert math.degrees(a[j] - b[j]) == pytest.approx(d, abs=1e-9)
 
 
 def test_routing_monitor_flags_leaving_and_skipping():
     p = ef.default_params()
-    lo, hi = visual.WRAP_RANGE
-    mon = visual.RoutingMonitor(p)
+    lo, hi = routing.WRAP_RANGE
+    mon = routing.RoutingMonitor(p)
     assert mon.check(np.radians(p.initial.angles_deg())) is None
-    wrap0 = max(visual.reeving(p, t, np.zeros(3)).wraps["MCP"] for t in ef.TENDONS)
+    wrap0 = max(routing.reeving(p, t, np.zeros(3)).wraps["MCP"] for t in ef.TENDONS)
     limit = -(hi - wrap0)  # MCP angle [rad] at which the larger MCP wrap reaches the upper limit
-    where, text = visual.RoutingMonitor(p).check(np.array([limit - 0.01, 0.0, 0.0]))
+    where, text = routing.RoutingMonitor(p).check(np.array([limit - 0.01, 0.0, 0.0]))
     assert where.endswith("/MCP") and "MCP sheave" in text and "hyperextension" in text
     # beyond the 2*pi wrap-around the arc is small again: a jump between two checks is caught
-    mon = visual.RoutingMonitor(p)
+    mon = routing.RoutingMonitor(p)
     assert mon.check(np.array([limit + 0.05, 0.0, 0.0])) is None
     where, text = mon.check(np.array([limit - math.radians(8.0), 0.0, 0.0]))
     assert where.endswith("/MCP") and "skipped around" in text
@@ -87,8 +88,8 @@ def test_overlapping_path_elements_raise_with_the_tendon():
     inside = visual.PathElement(sheave.segment, (sheave.position[0] + 0.2 * sheave.radius, sheave.position[1]), 0.0,
                                 "guide")
     bad = path[:path.index(sheave)] + [inside] + path[path.index(sheave):]
-    with pytest.raises(visual.PathGeometryError) as info:
-        visual.reeving(p, "FDS", np.zeros(3), bad)
+    with pytest.raises(routing.PathGeometryError) as info:
+        routing.reeving(p, "FDS", np.zeros(3), bad)
     assert info.value.where == "FDS" and "overlap" in str(info.value)
 
 

@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Mapping, Sequence
 
 import numpy as np
 
-from .params import JOINTS, SEGMENTS, TENDON_INSERTION, TENDON_JOINTS, Params
+from .params import JOINTS, SEGMENTS, TENDON_INSERTION, TENDON_JOINTS, TENDONS, Params
 
 
 @dataclass(frozen=True)
@@ -132,5 +133,136 @@ def path_to_dict(el: PathElement) -> dict:
             "joint": el.joint, "axis_z": el.axis_z}
 
 
+# ----------------------------------------------------------------------------------------------
+# reeving geometry as Exudyn computes it (pure; no matplotlib, no Exudyn), and the routing-range monitor
+
+WRAP_RANGE = (math.pi / 2, 2 * math.pi - math.radians(2.0))
+"""Wrap angles [rad] of a joint sheave inside which a posture is valid. Exudyn measures each arc in
+[0, 2*pi): at 2*pi (hyperextension beyond the guides' margin) the rope length jumps by 2*pi*r. The
+wrap falls by one degree per degree of flexion from about 335 deg at 0 deg (default routing), so a wrap
+below pi/2 means the arc has already wrapped around (or an impossible flexion of about 240 deg)."""
+
+
+class PathGeometryError(ValueError):
+    """The reeving system cannot be evaluated at this posture; ``where`` names the tendon (and joint)."""
+
+    def __init__(self, message: str, where: str):
+        super().__init__(message)
+        self.where = where
+
+
+@dataclass(frozen=True)
+class Reeving:
+    """A tendon's rope as Exudyn's reeving system computes it at one posture."""
+
+    length: float
+    """Path length [m]: tangent spans plus arcs."""
+    wraps: dict[str, float]
+    """Wrap angle [rad, in [0, 2*pi)] on each joint sheave of the path, by joint name."""
+
+
+def _world_points(params: Params, angles, path: Sequence[PathElement]) -> list[tuple[float, float]]:
+    poses = segment_poses(params, angles)
+    out = []
+    for el in path:
+        (ox, oy), phi = poses[el.segment]
+        c, s = math.cos(phi), math.sin(phi)
+        x, y = el.position
+        out.append((ox + c * x - s * y, oy + s * x + c * y))
+    return out
+
+
+def _describe(el: PathElement) -> str:
+    if el.kind == "sheave":
+        return f"{el.joint} sheave"
+    return f"{el.kind} on the {el.segment} segment"
+
+
+def _posture(angles) -> str:
+    return "(" + ", ".join(f"{j} {math.degrees(a):.1f}" for j, a in zip(JOINTS, angles)) + " deg)"
+
+
+def _tangent_normal(p0, r0: float, p1, r1: float) -> tuple[float, float] | None:
+    """Left normal of the common tangent running from circle (``p0``, ``r0``) to circle (``p1``, ``r1``),
+    each circle on the rope's left for a positive (signed) radius; None if one lies inside the other."""
+    dx, dy = p1[0] - p0[0], p1[1] - p0[1]
+    d = math.hypot(dx, dy)
+    if d <= abs(r1 - r0):
+        return None
+    a = (r1 - r0) / d
+    b = math.sqrt(1.0 - a * a)
+    ux, uy = dx / d, dy / d
+    return a * ux - b * uy, a * uy + b * ux
+
+
+def reeving(params: Params, tendon: str, angles, path: Sequence[PathElement] | None = None) -> Reeving:
+    """Length and sheave wrap angles of ``tendon`` at joint angles ``angles`` (MCP, PIP, DIP) [rad], by
+    Exudyn's rule: common tangents with each sheave on the left of the rope for axis +z (right for -z),
+    arcs measured about the axis in [0, 2*pi). Raises :class:`PathGeometryError` where it is undefined."""
+    path = list(path) if path is not None else tendon_path(params, tendon)
+    pts = _world_points(params, angles, path)
+    signed_r = [el.axis_z * el.radius for el in path]
+    normals: list[tuple[float, float] | None] = []
+    length = 0.0
+    for i in range(len(path) - 1):
+        if pts[i] == pts[i + 1] and signed_r[i] == signed_r[i + 1] == 0.0:
+            normals.append(None)  # two coincident points: an empty span
+            continue
+        n = _tangent_normal(pts[i], signed_r[i], pts[i + 1], signed_r[i + 1])
+        if n is None:
+            raise PathGeometryError(f"tendon {tendon}: the {_describe(path[i])} and the {_describe(path[i + 1])} "
+                                    f"overlap at the posture {_posture(angles)}", where=tendon)
+        normals.append(n)
+        length += math.sqrt(math.dist(pts[i], pts[i + 1]) ** 2 - (signed_r[i + 1] - signed_r[i]) ** 2)
+    wraps: dict[str, float] = {}
+    for i, el in enumerate(path):
+        if el.radius == 0.0:
+            continue
+        n_in, n_out = normals[i - 1], normals[i]  # a sheave is never first or last
+        ang = el.axis_z * math.atan2(n_in[0] * n_out[1] - n_in[1] * n_out[0], n_in[0] * n_out[0] + n_in[1] * n_out[1])
+        ang %= 2 * math.pi
+        wraps[el.joint] = ang
+        length += el.radius * ang
+    return Reeving(length=length, wraps=wraps)
+
+
+class RoutingMonitor:
+    """Watches successive postures of a run for the fault of the tendon routing: a sheave wrap leaving
+    :data:`WRAP_RANGE`, or jumping between two checks (the rope skipping around a sheave)."""
+
+    def __init__(self, params: Params, paths: Mapping[str, Sequence[PathElement]] | None = None):
+        self.params = params
+        self.paths = {t: list(paths[t]) if paths is not None else tendon_path(params, t) for t in TENDONS}
+        self.last: dict[tuple[str, str], float] = {}
+
+    def check(self, angles) -> tuple[str, str] | None:
+        """None if the posture ``angles`` (MCP, PIP, DIP) [rad] is valid, else (where, what happened).
+        Non-finite angles are not judged: that is a diverged solver, for the caller to report."""
+        if not all(math.isfinite(a) for a in angles):
+            return None
+        lo, hi = WRAP_RANGE
+        wraps: dict[tuple[str, str], float] = {}
+        for tendon in TENDONS:
+            try:
+                r = reeving(self.params, tendon, angles, self.paths[tendon])
+            except PathGeometryError as exc:
+                return exc.where, str(exc)
+            for joint, w in r.wraps.items():
+                prev = self.last.get((tendon, joint))
+                where = f"{tendon}/{joint}"
+                if prev is not None and abs(w - prev) > math.pi:
+                    return where, (f"tendon {tendon}: the rope skipped around its {joint} sheave (wrap "
+                                   f"{math.degrees(prev):.1f} -> {math.degrees(w):.1f} deg): the posture "
+                                   f"{_posture(angles)} left the range the tendon routing can wrap")
+                if not lo <= w <= hi:
+                    return where, (f"tendon {tendon}: the posture {_posture(angles)} is outside the range its "
+                                   f"{joint} sheave can wrap (wrap {math.degrees(w):.1f} deg, valid "
+                                   f"{math.degrees(lo):.0f} to {math.degrees(hi):.0f} deg: hyperextension beyond "
+                                   f"the guide margin)")
+                wraps[(tendon, joint)] = w
+        self.last = wraps
+        return None
+
+
 __all__ = ["PathElement", "tendon_path", "path_problems", "segment_poses", "to_world", "fingertip",
-           "joint_centres", "JOINTS"]
+           "joint_centres", "JOINTS", "WRAP_RANGE", "PathGeometryError", "Reeving", "reeving", "RoutingMonitor"]

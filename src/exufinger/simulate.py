@@ -10,8 +10,7 @@ import numpy as np
 from .model import FingerModel, SimulationError, Stepper, build_model
 from .params import JOINTS, TENDONS, ParameterError, Params, default_params, with_overrides
 from .result import Result
-from .routing import fingertip
-from .visual import RoutingMonitor
+from .routing import RoutingMonitor, fingertip
 from . import scenarios
 
 SLACK_TENSION = 0.0
