@@ -58,7 +58,7 @@ def stop_state(result) -> StopState:
     """Interpolated time [s] and net joint changes [deg] at which the first watched joint reaches the stop angle
     (the last sample if none did)."""
     sim = result.params.simulation
-    watched = JOINTS if sim.stop_joint == "any" else (sim.stop_joint,)
+    watched = sim.watched_joints()
     times = [result.crossing(f"theta_{j}_deg", sim.stop_angle_deg) for j in watched]
     times = [t for t in times if t is not None]
     t = min(times) if times else result.t_stop

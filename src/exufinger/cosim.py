@@ -226,7 +226,7 @@ class FingerCoSim:
     def stop_reached(self) -> bool:
         """True once the watched joint (``simulation.stop_joint``) reached ``simulation.stop_angle_deg``."""
         sim = self.params.simulation
-        watched = JOINTS if sim.stop_joint == "any" else (sim.stop_joint,)
+        watched = sim.watched_joints()
         limit = math.radians(sim.stop_angle_deg)
         return any(self.outputs[f"theta_{j}"] >= limit for j in watched)
 

@@ -195,6 +195,10 @@ class Simulation:
     user_functions: str = _choice("python", "symbolic")
     """Passive torques as Python user functions (the readable reference) or exudyn.symbolic ones (faster)."""
 
+    def watched_joints(self) -> tuple[str, ...]:
+        """The joints the stop angle watches."""
+        return JOINTS if self.stop_joint == "any" else (self.stop_joint,)
+
 
 @dataclass(frozen=True)
 class Params:

@@ -141,7 +141,7 @@ def run_model(model: FingerModel, scenario: str = "custom") -> Result:
     stepper = Stepper(model)
     rec = Recorder(model)
     n_out = int(math.floor(sim.t_end / sim.output_interval + 1e-9))
-    watched = range(3) if sim.stop_joint == "any" else [JOINTS.index(sim.stop_joint)]
+    watched = sim.watched_joints()
     stop_rad = math.radians(sim.stop_angle_deg)
     reason = "t_end"
     try:
@@ -150,7 +150,7 @@ def run_model(model: FingerModel, scenario: str = "custom") -> Result:
             t = k * sim.output_interval
             stepper.advance(t)
             row = rec.sample(stepper.t)
-            if any(row[f"theta_{JOINTS[i]}"] >= stop_rad for i in watched):
+            if any(row[f"theta_{j}"] >= stop_rad for j in watched):
                 reason = "stop_angle"
                 break
         # one slack rope in a run cut short is a result (FDS stays slack for a while in Fig. 6); no rope
