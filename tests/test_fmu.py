@@ -15,12 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi2 import FMU2Slave
-from fmpy.fmi3 import FMU3Slave
+from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 import exufinger as ef
+from fmi_slave import Slave
 from exufinger.cli import main
 from exufinger.cosim import fmu_variables
 from exufinger.fmu_tools import PARAMS_RESOURCE, build_fmu, check_fmu
@@ -61,76 +60,6 @@ def ramp_input(lib):
     return sig
 
 
-class Slave:
-    """fmpy's FMU2Slave/FMU3Slave of one FMU behind one small interface."""
-
-    def __init__(self, path, name="finger", start=None):
-        md = read_model_description(str(path))
-        self.v3 = md.fmiVersion.startswith("3")
-        self.vars = {v.name: v for v in md.modelVariables}
-        self.unzipdir = extract(str(path))
-        self.fmu = (FMU3Slave if self.v3 else FMU2Slave)(
-            guid=md.guid, unzipDirectory=self.unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=name)
-        self.fmu.instantiate()
-        self.init(start or {})
-        self.t = 0.0
-
-    def init(self, start):
-        if not self.v3:
-            self.fmu.setupExperiment(startTime=0.0)
-        self.set(start)
-        if self.v3:
-            self.fmu.enterInitializationMode(startTime=0.0)
-        else:
-            self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
-
-    def set(self, values):
-        for name, value in values.items():
-            v = self.vars[name]
-            if v.type == "Boolean":
-                self.fmu.setBoolean([v.valueReference], [value])
-            elif v.type == "String":
-                self.fmu.setString([v.valueReference], [value])
-            elif self.v3:
-                self.fmu.setFloat64([v.valueReference], [value])
-            else:
-                self.fmu.setReal([v.valueReference], [value])
-
-    def get(self, names):
-        vrs = [self.vars[n].valueReference for n in names]
-        return np.array(self.fmu.getFloat64(vrs) if self.v3 else self.fmu.getReal(vrs))
-
-    def step(self, n=1):
-        rows = []
-        for _ in range(n):
-            self.fmu.doStep(currentCommunicationPoint=self.t, communicationStepSize=DT)
-            self.t += DT
-            rows.append(self.get(["theta_MCP", "theta_PIP", "theta_DIP", "tension_FDS", "tension_FDP"]))
-        return np.array(rows)
-
-    def get_state(self):
-        return self.fmu.getFMUState() if self.v3 else self.fmu.getFMUstate()
-
-    def set_state(self, state):
-        (self.fmu.setFMUState if self.v3 else self.fmu.setFMUstate)(state)
-
-    def serialize(self, state):
-        return (self.fmu.serializeFMUState if self.v3 else self.fmu.serializeFMUstate)(state)
-
-    def deserialize(self, data):
-        return (self.fmu.deserializeFMUState if self.v3 else self.fmu.deSerializeFMUstate)(data)
-
-    def reset(self, start=None):
-        self.fmu.reset()
-        self.init(start or {})
-        self.t = 0.0
-
-    def close(self):
-        self.fmu.terminate()
-        self.fmu.freeInstance()
-        shutil.rmtree(self.unzipdir, ignore_errors=True)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -218,7 +147,7 @@ def test_force_drive_reaches_the_posture_of_the_library_force_run(fmus):
     stepper.finalize()
     slave = Slave(fmus[2], start={"drive": "force"})
     slave.set({f"force_{t}": f for t, f in forces.items()})
-    rows = slave.step(n)
+    rows = slave.advance(n)
     slave.close()
     assert np.abs(np.degrees(rows[-1, :3]) - expected).max() < 1e-6
     assert expected[1] - params.initial.PIP_deg > 10
@@ -231,30 +160,30 @@ def test_force_drive_reaches_the_posture_of_the_library_force_run(fmus):
 @pytest.mark.parametrize("fmi", VERSIONS)
 def test_saved_and_restored_state_reproduces_the_trajectory(fmus, fmi):
     slave = Slave(fmus[fmi])
-    slave.step(150)
+    slave.advance(150)
     state, t_saved = slave.get_state(), slave.t
-    first = slave.step(80)
+    first = slave.advance(80)
     slave.set_state(state)
     slave.t = t_saved
-    again = slave.step(80)
+    again = slave.advance(80)
     np.testing.assert_array_equal(again, first)
     data = slave.serialize(state)
     slave.set_state(slave.deserialize(data))
     slave.t = t_saved
-    np.testing.assert_array_equal(slave.step(80), first)
+    np.testing.assert_array_equal(slave.advance(80), first)
     assert np.degrees(first[-1, 1] - first[0, 1]) > 1
     slave.close()
 
 
 def test_two_instances_and_both_versions_in_one_process(fmus):
     solo = Slave(fmus[2], "solo")
-    expected = solo.step(60)
+    expected = solo.advance(60)
     solo.close()
     a, b, c = Slave(fmus[2], "a"), Slave(fmus[2], "b", start={"tendon.FDP.speed": 0.0}), Slave(fmus[3], "c")
     rows = {"a": [], "b": [], "c": []}
     for _ in range(60):
         for name, s in (("a", a), ("b", b), ("c", c)):
-            rows[name].append(s.step()[0])
+            rows[name].append(s.advance()[0])
     np.testing.assert_array_equal(np.array(rows["a"]), expected)
     np.testing.assert_array_equal(np.array(rows["c"]), expected)
     assert np.abs(np.array(rows["b"]) - expected).max() > 1e-3  # b's FDP stayed slack: it really is separate
@@ -265,9 +194,9 @@ def test_two_instances_and_both_versions_in_one_process(fmus):
 @pytest.mark.parametrize("fmi", VERSIONS)
 def test_reset_starts_over(fmus, fmi):
     slave = Slave(fmus[fmi])
-    first = slave.step(40)
+    first = slave.advance(40)
     slave.reset()
-    np.testing.assert_array_equal(slave.step(40), first)
+    np.testing.assert_array_equal(slave.advance(40), first)
     slave.reset(start={"initial.PIP_deg": 20.0})
     assert slave.get(["theta_PIP"])[0] == pytest.approx(math.radians(20.0))
     slave.close()
@@ -283,7 +212,7 @@ def test_refused_parameter_values_leave_the_fmu_running(fmus, fmi):
     assert slave.get(["initial.PIP_deg"])[0] == default
     slave.set({"tendon.FDS.speed": 0.0})  # tunable: accepted
     assert slave.get(["tendon.FDS.speed"])[0] == 0.0
-    assert np.degrees(slave.step(5)[-1, 1]) == pytest.approx(default, abs=2.0)
+    assert np.degrees(slave.advance(5)[-1, 1]) == pytest.approx(default, abs=2.0)
     slave.close()
 
 

@@ -6,19 +6,13 @@ value is logged with status error); doStep returns OK or Discard (FMI 2) and any
 raises FMICallException for a status above warning."""
 
 import math
-import shutil
 
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
-from fmpy.fmi3 import FMU3Slave
+from fmi_slave import DISCARD, ERROR, OK, WARNING, Slave
 
 from exufinger.fmu_tools import build_fmu
 
 VERSIONS = (2, 3)
-OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 FAILED_STEP = {2: DISCARD, 3: ERROR}
 """The status of a doStep that did not complete: pythonfmu's FMI 2 doStep knows only OK and Discard."""
 
@@ -29,85 +23,9 @@ def fmus(tmp_path_factory):
     return {v: build_fmu(out, fmi=v) for v in VERSIONS}
 
 
-class Slave:
-    """One instance through fmpy's FMU2Slave / FMU3Slave, its log messages in ``log``."""
-
-    def __init__(self, path):
-        md = read_model_description(str(path))
-        self.v3 = md.fmiVersion.startswith("3")
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.types = {v.name: v.type for v in md.modelVariables}
-        self.unzipdir = extract(str(path))
-        self.log = []
-        self.fmu = (FMU3Slave if self.v3 else FMU2Slave)(
-            guid=md.guid, unzipDirectory=self.unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName="finger")
-        if self.v3:
-            self.fmu.instantiate(loggingOn=True, logMessage=lambda env, status, cat, msg: self._record(status, msg))
-        else:
-            from fmpy.logging import addLoggerProxy
-            from ctypes import byref
-
-            cb = fmi2CallbackFunctions()
-            cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: self._record(status, msg))
-            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            addLoggerProxy(byref(cb))
-            self._callbacks = cb
-            self.fmu.instantiate(loggingOn=True, callbacks=cb)
-            self.fmu.setupExperiment(startTime=0.0)
-
-    def _record(self, status, msg):
-        self.log.append((status, msg.decode()))
-
-    def messages(self):
-        out, self.log = self.log, []
-        return out
-
-    def init(self, start=None):
-        self.set(start or {})
-        if self.v3:
-            self.fmu.enterInitializationMode(startTime=0.0)
-        else:
-            self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
-
-    def set(self, values):
-        for name, value in values.items():
-            vr, kind = [self.vr[name]], self.types[name]
-            if kind == "Boolean":
-                self.fmu.setBoolean(vr, [value])
-            elif kind == "String":
-                self.fmu.setString(vr, [value])
-            else:
-                (self.fmu.setFloat64 if self.v3 else self.fmu.setReal)(vr, [value])
-
-    def get(self, name):
-        return (self.fmu.getFloat64 if self.v3 else self.fmu.getReal)([self.vr[name]])[0]
-
-    def step(self, t, dt):
-        """Status of doStep(t, dt)."""
-        try:
-            self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
-        except FMICallException as exc:
-            return exc.status
-        return OK
-
-    def get_state(self):
-        return self.fmu.getFMUState() if self.v3 else self.fmu.getFMUstate()
-
-    def set_state(self, state):
-        (self.fmu.setFMUState if self.v3 else self.fmu.setFMUstate)(state)
-
-    def close(self):
-        self.fmu.terminate()  # after any of the errors below: no crash, status OK
-        self.fmu.freeInstance()
-        shutil.rmtree(self.unzipdir, ignore_errors=True)
-
-
 @pytest.fixture(params=VERSIONS)
 def slave(request, fmus):
-    s = Slave(fmus[request.param])
+    s = Slave(fmus[request.param], log=True, initialize=False)
     s.fmi = request.param
     yield s
     s.close()
@@ -125,7 +43,7 @@ def test_nan_input_is_refused_and_the_next_step_too(slave):
     slave.set({"force_FDS": math.nan})
     (message,) = errors(slave.messages())
     assert "force_FDS" in message and "nan" in message
-    assert slave.get("force_FDS") == 0.5  # refused: the previous value stays
+    assert slave.value("force_FDS") == 0.5  # refused: the previous value stays
     assert slave.step(1e-3, 1e-3) == FAILED_STEP[slave.fmi]
     (message,) = errors(slave.messages())
     assert "doStep refused" in message and "force_FDS" in message
@@ -154,8 +72,8 @@ def test_negative_force_warns_once_and_acts_as_zero(slave):
     assert slave.messages() == []
     for k in range(5):
         assert slave.step(k * 1e-3, 1e-3) == OK
-    assert slave.get("force_FDS") == -2.0
-    assert slave.get("tension_FDS") <= 1e-6  # a rope cannot push
+    assert slave.value("force_FDS") == -2.0
+    assert slave.value("tension_FDS") <= 1e-6  # a rope cannot push
     assert slave.messages() == []
 
 
@@ -167,7 +85,7 @@ def test_out_of_range_parameters_at_initialization_are_refused(slave):
     assert "initial.PIP_deg = 500.0" in found[0] and "simulation.step = -1.0" in found[1]
     assert "rope.axial_stiffness" in found[2] and "'50%s%d'" in found[3]
     slave.init()
-    assert slave.get("initial.PIP_deg") == pytest.approx(math.degrees(slave.get("theta_PIP")))  # the packed value
+    assert slave.value("initial.PIP_deg") == pytest.approx(math.degrees(slave.value("theta_PIP")))  # the packed value
     assert slave.step(0.0, 1e-3) == OK
     slave.set({"initial.PIP_deg": 30.0})  # fixed after initialization
     assert "fixed parameter" in errors(slave.messages())[0]
@@ -186,7 +104,7 @@ def test_a_failed_step_is_reported_and_every_later_step_refused(slave):
     slave.init()
     assert slave.step(0.0, 1e-3) == OK
     saved = slave.get_state()
-    theta = slave.get("theta_PIP")
+    theta = slave.value("theta_PIP")
     slave.messages()
     slave.set({"shortening_FDS": 0.2})  # 20 cm in 1 ms: a posture the sheaves cannot wrap
     assert slave.step(1e-3, 1e-3) == FAILED_STEP[slave.fmi]
@@ -196,9 +114,9 @@ def test_a_failed_step_is_reported_and_every_later_step_refused(slave):
     for t in (1e-3, 2e-3):
         assert slave.step(t, 1e-3) == FAILED_STEP[slave.fmi]
         assert "error state" in errors(slave.messages())[0]
-    assert math.isfinite(slave.get("theta_PIP"))  # outputs stay readable
+    assert math.isfinite(slave.value("theta_PIP"))  # outputs stay readable
     slave.set_state(saved)  # a state saved before the failure ends the error state
-    assert slave.get("theta_PIP") == theta
+    assert slave.value("theta_PIP") == theta
     assert slave.step(1e-3, 1e-3) == OK
     assert not errors(slave.messages())
 
