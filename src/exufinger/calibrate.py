@@ -187,11 +187,11 @@ def add_commands(sub, common) -> None:
     import sys
 
     def run(args: argparse.Namespace) -> int:
-        from .cli import base_params, overrides_of, print_json
+        from .cli import print_json, resolved_params
         from .params import DEFAULTS_RESOURCE
         from importlib import resources
 
-        params = with_overrides(base_params(args), overrides_of(args))
+        params = resolved_params(args)
 
         def report(n, x, states):
             line = f"calibrate: eval {n:3d}  arms [mm] " + " ".join(f"{1e3 * v:6.3f}" for v in x)

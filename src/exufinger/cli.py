@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from . import scenarios
-from .params import ParameterError, Params, default_params, load_params, parse_overrides, to_dict
+from .params import TENDONS, ParameterError, Params, default_params, load_params, parse_overrides, to_dict
 
 EXIT_INPUT = 2
 EXIT_SIMULATION = 3
@@ -60,6 +60,17 @@ def overrides_of(args: argparse.Namespace) -> dict[str, Any]:
     return parse_overrides(getattr(args, "overrides", []) or [])
 
 
+def resolved_params(args: argparse.Namespace, scenario: str | None = None) -> Params:
+    """The command's parameters: ``--params`` (or the packaged defaults), its ``--set`` overrides and, if
+    ``scenario`` is given, that scenario's own overrides."""
+    from .simulate import scenario_params
+    from .params import with_overrides
+
+    if scenario:
+        return scenario_params(scenario, base_params(args), overrides_of(args))
+    return with_overrides(base_params(args), overrides_of(args))
+
+
 def print_json(obj: Any) -> None:
     json.dump(obj, sys.stdout, indent=2)
     sys.stdout.write("\n")
@@ -80,9 +91,9 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .simulate import scenario_params, run_params
+    from .simulate import run_params
 
-    params = scenario_params(args.scenario, base_params(args), overrides_of(args))
+    params = resolved_params(args, args.scenario)
     if args.out:
         _check_writable(Path(args.out))
     from .model import SimulationError
@@ -124,18 +135,14 @@ def resolved_export(params: Params) -> dict[str, Any]:
                    "the metacarpal frame is the world frame with origin at the MCP centre; flexion is a "
                    "rotation about -z; SI units except keys ending in _deg"),
         "params": to_dict(params),
-        "tendon_paths": {t: [path_to_dict(el) for el in tendon_path(params, t)] for t in ("FDS", "FDP")},
+        "tendon_paths": {t: [path_to_dict(el) for el in tendon_path(params, t)] for t in TENDONS},
     }
 
 
 def cmd_params(args: argparse.Namespace) -> int:
-    from .simulate import scenario_params
-    from .params import to_toml, with_overrides
+    from .params import to_toml
 
-    if args.scenario:
-        params = scenario_params(args.scenario, base_params(args), overrides_of(args))
-    else:
-        params = with_overrides(base_params(args), overrides_of(args))
+    params = resolved_params(args, args.scenario)
     if args.toml:
         sys.stdout.write(to_toml(params))
     else:

@@ -165,10 +165,9 @@ def check_fmu(path: str | Path) -> list[str]:
 # command line
 
 def cmd_build(args: argparse.Namespace) -> int:
-    from .cli import base_params, overrides_of
-    from .params import with_overrides
+    from .cli import resolved_params
 
-    params = with_overrides(base_params(args), overrides_of(args))
+    params = resolved_params(args)
     path = build_fmu(Path(args.out), fmi=args.fmi, params=params)
     print(f"wrote {path} (FMI {args.fmi}.0 co-simulation)")
     return 0

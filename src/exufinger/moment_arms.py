@@ -181,15 +181,10 @@ def add_commands(sub, common) -> None:
     """``exufinger moment-arms [SCENARIO] [--json] [--out DIR]``."""
 
     def run(args: argparse.Namespace) -> int:
-        from .cli import _check_writable, base_params, overrides_of, print_json
-        from .params import with_overrides
+        from .cli import _check_writable, print_json, resolved_params
         from .result import write_atomic
-        from .simulate import scenario_params
 
-        if args.scenario:
-            params = scenario_params(args.scenario, base_params(args), overrides_of(args))
-        else:
-            params = with_overrides(base_params(args), overrides_of(args))
+        params = resolved_params(args, args.scenario)
         if args.out:
             _check_writable(Path(args.out))
         data = {"scenario": args.scenario, **table(params)}

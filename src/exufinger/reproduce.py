@@ -20,7 +20,7 @@ import numpy as np
 
 from . import scenarios
 from .calibrate import DEFAULT_FIT, LITERATURE, PAPER_FIG5, PAPER_FIG6, TOLERANCE, stop_state
-from .params import JOINTS, Params, default_params, with_overrides
+from .params import JOINTS, Params, default_params
 from .result import Result, save_figure, write_atomic
 
 PAPER_SENSITIVITY = {  # % change of MCP flexion for +50 %, section 3
@@ -322,10 +322,10 @@ def add_commands(sub, common) -> None:
     import argparse
 
     def run(args: argparse.Namespace) -> int:
-        from .cli import _check_writable, base_params, overrides_of, print_json
+        from .cli import _check_writable, print_json, resolved_params
 
         _check_writable(Path(args.out))
-        params = with_overrides(base_params(args), overrides_of(args))
+        params = resolved_params(args)
         rows = reproduce(args.out, params, workers=args.workers)
         n_pass = sum(r.passed for r in rows)
         if args.json:

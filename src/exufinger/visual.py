@@ -422,11 +422,10 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def _run_for_picture(args: argparse.Namespace) -> Result:
-    from .cli import base_params, overrides_of
-    from .simulate import run_params, scenario_params
+    from .cli import resolved_params
+    from .simulate import run_params
 
-    params = scenario_params(args.scenario, base_params(args), overrides_of(args))
-    return run_params(params, args.scenario)
+    return run_params(resolved_params(args, args.scenario), args.scenario)
 
 
 def _out_path(args: argparse.Namespace, default_suffix: str) -> Path:
