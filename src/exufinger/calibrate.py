@@ -152,9 +152,11 @@ def calibrate(params: Params | None = None, prior_weight: float = 0.1, max_nfev:
     hi = np.array([LITERATURE[k][1] for k in FREE])
     x0 = np.clip(x0, lo + 1e-6, hi - 1e-6)
     history: list[dict[str, Any]] = []
+    evaluated: dict[tuple[float, ...], tuple[np.ndarray, dict[str, StopState]]] = {}
 
     def fun(x):
         r, st = residuals(with_arms(base, x), prior_weight, scenarios)
+        evaluated[tuple(x)] = (r, st)
         history.append({"arms_mm": [round(1e3 * v, 4) for v in x], "cost": float(0.5 * r @ r),
                         **{k: {"t": v.t, "change_deg": v.change_deg} for k, v in st.items()}})
         if report is not None:
@@ -163,7 +165,8 @@ def calibrate(params: Params | None = None, prior_weight: float = 0.1, max_nfev:
 
     sol = least_squares(fun, x0, bounds=(lo, hi), x_scale=hi - lo, diff_step=2e-3, max_nfev=max_nfev,
                         xtol=1e-4, ftol=1e-4)
-    r, st = residuals(with_arms(base, sol.x), prior_weight, scenarios)
+    # the optimum was simulated during the fit: reuse it
+    r, st = evaluated.get(tuple(sol.x)) or residuals(with_arms(base, sol.x), prior_weight, scenarios)
     return Calibration(arms=_nested(sol.x), stop=st, scenarios=scenarios, residuals=[float(v) for v in r],
                        nfev=len(history),
                        prior_weight=prior_weight, start=_nested(x0), history=history)
