@@ -1,11 +1,19 @@
 """FMU cost per doStep at a 1 ms communication step, as a real-time factor, against an empty FMU.
 
-:func:`fmu_cost` builds the finger FMU (FMI 2.0, ``exufinger.fmu_tools.build_fmu``) with the package
-defaults and with symbolic user functions, and the empty FMU of ``empty_slave.py``, then times each in
-its own process (a pythonfmu slave's module loads once per process) by running this file as a script:
-fmpy instantiates the FMU, initializes it, and only the loop of ``doStep`` calls is timed.
+:func:`fmu_cost` builds the finger FMU (FMI 2.0, ``exufinger.fmu_tools.build_fmu``) in the variants of
+:data:`FINGER_VARIANTS` and the empty FMU of ``empty_slave.py``, and times each in its own process (a
+pythonfmu slave's module loads once per process) by running this file as a script: fmpy instantiates
+the FMU and initializes it, and only the loop over the communication steps is timed, in two forms:
 
-Real-time factor = simulated time / wall time of the doStep loop (10 = ten times faster than real time).
+- ``do_step``: doStep calls only (the performance issue's figure; the finger computes its outputs when
+  they are first read, so this is the integration and the per-step fault checks);
+- ``with_io``: per step, set the two length inputs, doStep, read every Real output (what a controller
+  that logs everything costs).
+
+Real-time factor = simulated time / wall time of the loop (10 = ten times faster than real time). Each
+finger variant also reports its accuracy as in the FMU issue's comparison: the Fig. 6 shortening ramp
+fed as an input at the communication step, largest joint-angle deviation from
+``exufinger.simulate("fig6-passive")`` (the library's fixed 0.1 ms steps).
 """
 
 from __future__ import annotations
@@ -21,9 +29,24 @@ from typing import Any
 
 HERE = Path(__file__).resolve().parent
 
+FINGER_VARIANTS: dict[str, dict[str, Any] | None] = {
+    "finger": None,
+    "finger_library_numerics": {"simulation.user_functions": "python", "simulation.step_control": "fixed",
+                                "simulation.newton_tolerance": 1e-8},
+    "finger_symbolic_fixed": {"simulation.step_control": "fixed", "simulation.newton_tolerance": 1e-8},
+}
+"""Finger FMUs timed, as overrides of exufinger.cosim.fmu_default_params: ``finger`` is the FMU as
+``exufinger fmu build`` makes it (symbolic user functions, adaptive steps, Newton tolerance 1e-5);
+``finger_library_numerics`` has the library's numerics (Python user functions, fixed 0.1 ms steps,
+Newton tolerance 1e-8, the FMU default before adaptive steps); ``finger_symbolic_fixed`` only the symbolic
+user functions."""
 
-def time_do_steps(fmu_path: str, step: float, stop: float) -> dict[str, Any]:
-    """Instantiate ``fmu_path`` with fmpy, initialize, and time ``stop/step`` doStep calls."""
+INPUTS = ("shortening_FDS", "shortening_FDP")
+
+
+def time_loop(fmu_path: str, step: float, stop: float, io: bool) -> dict[str, Any]:
+    """Instantiate ``fmu_path`` with fmpy, initialize, and time ``stop/step`` communication steps (with
+    ``io``: set the inputs of :data:`INPUTS` (or of the empty FMU) and read every Real output each step)."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -35,65 +58,96 @@ def time_do_steps(fmu_path: str, step: float, stop: float) -> dict[str, Any]:
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
+    inputs = [v.valueReference for v in md.modelVariables if v.causality == "input"
+              and (v.name in INPUTS or v.name.startswith("u"))]
+    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    values = [0.0] * len(inputs)
     n = int(round(stop / step))
     t = 0.0
     t0 = time.perf_counter()
     for k in range(n):
+        if io:
+            fmu.setReal(inputs, values)  # 0: the FMU's internal ramp (tendon.*.speed) drives
         fmu.doStep(currentCommunicationPoint=t, communicationStepSize=step)
+        if io:
+            fmu.getReal(outputs)
         t = (k + 1) * step
     wall = time.perf_counter() - t0
     fmu.terminate()
     fmu.freeInstance()
-    return {"do_steps": n, "wall_s": wall, "us_per_do_step": 1e6 * wall / n, "real_time_factor": n * step / wall}
+    return {"steps": n, "wall_s": wall, "us_per_step": 1e6 * wall / n, "real_time_factor": n * step / wall,
+            "inputs_set": len(inputs) if io else 0, "outputs_read": len(outputs) if io else 0}
 
 
-def _time_in_subprocess(fmu_path: Path, step: float, stop: float) -> dict[str, Any]:
-    proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), str(fmu_path), "--step", str(step),
-                           "--stop", str(stop)], capture_output=True, text=True, timeout=1800)
+def ramp_accuracy(fmu_path: Path, step: float) -> dict[str, Any]:
+    """The FMU issue's comparison: the Fig. 6 ramp as an input sampled every ``step`` [s], largest
+    joint-angle deviation [deg] from the library's Fig. 6 run, and where it occurs."""
+    import numpy as np
+    from fmpy import simulate_fmu
+
+    import exufinger as ef
+
+    lib = ef.simulate("fig6-passive")
+    t = np.arange(round(lib.t_stop / step) + 2) * step
+    sig = np.zeros(len(t), dtype=[("time", float)] + [(n, float) for n in INPUTS])
+    sig["time"] = t
+    for tn in ef.TENDONS:
+        sig[f"shortening_{tn}"] = lib.params.tendon.get(tn).speed * t
+    r = simulate_fmu(str(fmu_path), stop_time=lib.t_stop, output_interval=step, input=sig,
+                     start_values={"tendon.FDS.speed": 0.0, "tendon.FDP.speed": 0.0, "stop_at_angle": False})
+    fmu_deg = np.degrees(np.column_stack([r[f"theta_{j}"] for j in ef.JOINTS]))
+    lib_deg = np.column_stack([lib[f"theta_{j}_deg"] for j in ef.JOINTS])
+    dev = np.abs(fmu_deg - lib_deg).max(axis=1)
+    k = int(dev.argmax())
+    late = lib.time >= 0.1
+    return {"max_deviation_deg": float(dev.max()), "at_s": float(lib.time[k]),
+            "max_deviation_from_0.1_s_deg": float(dev[late].max()), "target_deg": 0.2}
+
+
+def _time_in_subprocess(fmu_path: Path, step: float, stop: float, io: bool) -> dict[str, Any]:
+    cmd = [sys.executable, str(Path(__file__).resolve()), str(fmu_path), "--step", str(step), "--stop", str(stop)]
+    proc = subprocess.run(cmd + (["--io"] if io else []), capture_output=True, text=True, timeout=1800)
     if proc.returncode != 0:
         return {"error": (proc.stderr.strip().splitlines() or ["failed"])[-1]}
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-FINGER_VARIANTS = {
-    "finger_python": {"simulation.user_functions": "python"},
-    "finger_symbolic": {"simulation.user_functions": "symbolic"},
-    "finger_symbolic_step_1ms": {"simulation.user_functions": "symbolic", "simulation.step": 1e-3},
-}
-"""Finger FMUs timed: the defaults, symbolic user functions, and symbolic with one integration step per
-1 ms communication step (see bench_steps.step_accuracy for what that costs in accuracy)."""
-
-
-def fmu_cost(step: float = 1e-3, stop: float = 0.5, repeat: int = 3) -> dict[str, Any]:
-    """Per FMU (the :data:`FINGER_VARIANTS` and the empty one): the fastest of ``repeat`` timed runs of
-    ``stop/step`` doSteps. Skipped with a message if exufinger has no FMU support yet."""
-    try:
-        from exufinger.fmu_tools import build_fmu, build_script_fmu
-    except ImportError as exc:
-        return {"skipped": f"exufinger.fmu_tools is not available ({exc}); the FMU benchmark needs the FMU issue"}
+def fmu_cost(step: float = 1e-3, stop: float = 0.5, repeat: int = 3, accuracy: bool = True) -> dict[str, Any]:
+    """Per FMU (the :data:`FINGER_VARIANTS` and the empty one) and loop form: the fastest of ``repeat``
+    timed runs of ``stop/step`` communication steps; with ``accuracy`` also :func:`ramp_accuracy`."""
     import exufinger as ef
+    from exufinger.cosim import fmu_default_params
+    from exufinger.fmu_tools import build_fmu, build_script_fmu
 
     out: dict[str, Any] = {"communication_step_s": step, "simulated_s": stop, "repeat": repeat}
     with tempfile.TemporaryDirectory(prefix="exufinger-bench-fmu-") as tmp:
         tmp = Path(tmp)
         fmus = {"empty": build_script_fmu(HERE / "empty_slave.py", tmp / "empty.fmu", fmi=2)}
         for name, overrides in FINGER_VARIANTS.items():
-            params = ef.with_overrides(ef.default_params(), {**overrides, "simulation.output_interval": step})
+            params = ef.with_overrides(fmu_default_params(), {**(overrides or {}), "simulation.output_interval": step})
             fmus[name] = build_fmu(tmp / f"{name}.fmu", fmi=2, params=params)
+            out[name] = {"params": {k: getattr(params.simulation, k.split(".")[1]) for k in
+                                    ("simulation.user_functions", "simulation.step_control", "simulation.step",
+                                     "simulation.step_tolerance", "simulation.newton_tolerance")}}
+        out["empty"] = {}
         for name, path in fmus.items():
-            runs = [_time_in_subprocess(path, step, stop) for _ in range(repeat)]
-            ok = [r for r in runs if "error" not in r]
-            out[name] = min(ok, key=lambda r: r["wall_s"]) if ok else runs[0]
+            for form, io in (("do_step", False), ("with_io", True)):
+                runs = [_time_in_subprocess(path, step, stop, io) for _ in range(repeat)]
+                ok = [r for r in runs if "error" not in r]
+                out[name][form] = min(ok, key=lambda r: r["wall_s"]) if ok else runs[0]
+            if accuracy and name != "empty":
+                out[name]["accuracy"] = ramp_accuracy(path, step)
     return out
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description="time the doStep loop of one FMU (prints one JSON line)")
+    parser = argparse.ArgumentParser(description="time the communication-step loop of one FMU (prints one JSON line)")
     parser.add_argument("fmu")
     parser.add_argument("--step", type=float, default=1e-3, help="communication step [s]")
     parser.add_argument("--stop", type=float, default=0.5, help="simulated time [s]")
+    parser.add_argument("--io", action="store_true", help="set the inputs and read every Real output each step")
     args = parser.parse_args()
-    print(json.dumps(time_do_steps(args.fmu, args.step, args.stop)))
+    print(json.dumps(time_loop(args.fmu, args.step, args.stop, args.io)))
     return 0
 
 

@@ -95,26 +95,32 @@ def step_cost(repeat: int = 5, t_span: float | None = None) -> dict[str, Any]:
     }
 
 
-def step_accuracy(steps: tuple[float, ...] = (5e-4, 1e-3)) -> dict[str, Any]:
-    """Largest joint-angle deviation [deg] over the Fig. 6 run with a coarser ``simulation.step`` [s]
-    than the default, each against the default step (symbolic user functions, samples at the same times)."""
-    ref = ef.simulate("fig6-passive", overrides={"simulation.user_functions": "symbolic"})
-    out: dict[str, Any] = {"default_step_s": ref.params.simulation.step}
-    for h in steps:
-        r = ef.simulate("fig6-passive", overrides={"simulation.user_functions": "symbolic", "simulation.step": h})
-        n = min(len(r.time), len(ref.time))
-        out[f"{h:g}"] = max(float(np.abs(r[f"theta_{j}_deg"][:n] - ref[f"theta_{j}_deg"][:n]).max()) for j in ef.JOINTS)
-    return out
+SIMULATE_VARIANTS = {
+    "python": {"simulation.user_functions": "python"},
+    "symbolic": {"simulation.user_functions": "symbolic"},
+    "fmu_numerics": None,
+}
+"""Variants of :func:`simulate_wall`: the library defaults, symbolic user functions, and the FMU's numerics
+(exufinger.cosim.FMU_NUMERICS: symbolic, adaptive steps, Newton tolerance 1e-5)."""
 
 
 def simulate_wall(repeat: int = 3) -> dict[str, Any]:
-    """Wall time of a whole ``exufinger.simulate("fig6-passive")`` (build, stepping, recording) per variant."""
+    """Wall time of a whole ``exufinger.simulate("fig6-passive")`` (build, stepping, recording) per variant
+    of :data:`SIMULATE_VARIANTS`, and each variant's largest joint-angle deviation [deg] from the first."""
+    from exufinger.cosim import FMU_NUMERICS
+
     out: dict[str, Any] = {}
-    for uf in ("python", "symbolic"):
+    reference = None
+    for name, overrides in SIMULATE_VARIANTS.items():
+        overrides = overrides if overrides is not None else FMU_NUMERICS
         walls = []
         for _ in range(repeat):
             t0 = time.perf_counter()
-            ef.simulate("fig6-passive", overrides={"simulation.user_functions": uf})
+            r = ef.simulate("fig6-passive", overrides=overrides)
             walls.append(time.perf_counter() - t0)
-        out[uf] = {"wall_s": min(walls), "wall_s_all": [round(w, 4) for w in walls]}
+        reference = r if reference is None else reference
+        n = min(len(r.time), len(reference.time))
+        dev = max(float(np.abs(r[f"theta_{j}_deg"][:n] - reference[f"theta_{j}_deg"][:n]).max()) for j in ef.JOINTS)
+        out[name] = {"overrides": dict(overrides), "wall_s": min(walls), "wall_s_all": [round(w, 4) for w in walls],
+                     "max_deviation_from_python_deg": dev}
     return out

@@ -1,9 +1,13 @@
 """The empty FMU of the FMU benchmark: a pythonfmu co-simulation slave whose doStep does nothing.
 
-Its cost per doStep is what the host (fmpy) and pythonfmu add to every step of any Python FMU.
+It has as many inputs and Real outputs as the finger FMU's length drive uses (2 inputs, 15 Real
+outputs), so that its cost per communication step is what the host (fmpy) and pythonfmu add to every
+step of any Python FMU with that interface, with and without reading and writing the variables.
 """
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+
+N_OUTPUTS = 15
 
 
 class ExufingerEmptyBenchmark(Fmi2Slave):
@@ -11,8 +15,12 @@ class ExufingerEmptyBenchmark(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.y = 0.0
-        self.register_variable(Real("y", causality=Fmi2Causality.output))
+        for name in ("u1", "u2"):
+            setattr(self, name, 0.0)
+            self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous))
+        for i in range(N_OUTPUTS):
+            setattr(self, f"y{i}", 0.0)
+            self.register_variable(Real(f"y{i}", causality=Fmi2Causality.output))
 
     def do_step(self, current_time, step_size):
         return True

@@ -7,11 +7,12 @@ measures, in one run (see docs/PERFORMANCE.md for the method and the recorded fi
 - ``step_cost``: cost per integration step [us] of the full model on the Fig. 6 scenario with Python and
   with symbolic user functions, against the same chain with Exudyn's built-in linear springs and no
   Python user function (the engine's floor), as ratios (bench_steps.py);
-- ``simulate``: wall time of one whole ``exufinger.simulate("fig6-passive")`` per user-function kind;
+- ``simulate``: wall time of one whole ``exufinger.simulate("fig6-passive")`` per user-function kind and
+  with the FMU's numerics;
 - ``reproduce``: wall time of ``exufinger reproduce`` on the defaults (as shipped, and with
   ``--set simulation.user_functions=symbolic``);
 - ``fmu``: the FMU's cost per doStep at a 1 ms communication step as a real-time factor, against an empty
-  FMU (bench_fmu.py);
+  FMU, with the accuracy of the FMU issue's comparison (bench_fmu.py);
 - ``sweep``: sweep throughput (simulations per second) on 1 and 2 workers (multiprocessing) and, where
   mpiexec exists, on 2 MPI workers.
 
@@ -123,12 +124,12 @@ def check_targets(results: dict[str, Any]) -> dict[str, Any]:
     measured: dict[str, float | None] = {k: None for k in TARGETS}
     if "ratio_symbolic_to_floor" in results.get("step_cost", {}):
         measured["step_cost_ratio_symbolic_to_floor"] = results["step_cost"]["ratio_symbolic_to_floor"]
-    fmu = results.get("fmu", {})
-    # the target holds at the model's default accuracy: the variants with the default integration step
-    rtf = [fmu[k]["real_time_factor"] for k in ("finger_python", "finger_symbolic")
-           if isinstance(fmu.get(k), dict) and "real_time_factor" in fmu[k]]
-    if rtf:
-        measured["fmu_real_time_factor"] = max(rtf)
+    # the FMU as built by default, doStep loop; it counts only on the FMU issue's accuracy (0.2 deg)
+    finger = results.get("fmu", {}).get("finger", {})
+    rtf = finger.get("do_step", {}).get("real_time_factor")
+    accuracy = finger.get("accuracy", {}).get("max_deviation_deg")
+    if rtf is not None and accuracy is not None and accuracy < finger["accuracy"]["target_deg"]:
+        measured["fmu_real_time_factor"] = rtf
     walls = [v["wall_s"] for v in results.get("reproduce", {}).values()
              if isinstance(v, dict) and "wall_s" in v and not v.get("error")]
     if walls:
@@ -165,9 +166,7 @@ def run(sections: list[str], repeat: int, quick: bool) -> dict[str, Any]:
         elif name == "reproduce":
             results[name] = reproduce_wall(repeat)
         elif name == "fmu":
-            results[name] = bench_fmu.fmu_cost(stop=0.02 if quick else 0.5, repeat=repeat)
-            if not quick and "skipped" not in results[name]:
-                results[name]["max_angle_deviation_deg_by_step"] = bench_steps.step_accuracy()
+            results[name] = bench_fmu.fmu_cost(stop=0.02 if quick else 0.5, repeat=repeat, accuracy=not quick)
         elif name == "sweep":
             results[name] = sweep_throughput(2 if quick else 8, repeat)
         results[name]["section_wall_s"] = round(time.perf_counter() - t0, 2)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import exufinger as ef
-from exufinger.cosim import INPUTS, OUTPUTS, PARAMETERS, UNITS, FingerCoSim, FmuCore, fmu_variables
+from exufinger.cosim import INPUTS, OUTPUTS, PARAMETERS, UNITS, FingerCoSim, FmuCore, fmu_default_params, fmu_variables
 from exufinger.passive import static_torque
 from exufinger.params import with_overrides
 
@@ -217,7 +217,8 @@ def test_variable_table_is_complete():
         assert (v.unit in UNITS) if v.type == "Real" else v.unit == ""
     # every parameter is a key the model accepts, with its current value
     core = FmuCore()
-    assert with_overrides(ef.default_params(), {k: core.values[k] for k in PARAMETERS}) == ef.default_params()
+    assert core.base == fmu_default_params()
+    assert with_overrides(ef.default_params(), {k: core.values[k] for k in PARAMETERS}) == core.base
 
 
 def test_fmu_core_maps_parameters_and_freezes_fixed_ones():

@@ -21,8 +21,9 @@ from fmpy.validation import validate_fmu
 import exufinger as ef
 from fmi_slave import Slave
 from exufinger.cli import main
-from exufinger.cosim import fmu_variables
+from exufinger.cosim import FMU_NUMERICS, fmu_default_params, fmu_variables
 from exufinger.fmu_tools import PARAMS_RESOURCE, build_fmu, check_fmu
+from exufinger.params import to_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 DT = 1e-3
@@ -110,7 +111,15 @@ def test_fmu_build_command_packs_the_chosen_parameters(tmp_path, capsys):
     with zipfile.ZipFile(out) as z:
         packed = z.read(f"resources/{PARAMS_RESOURCE}").decode()
     (tmp_path / "p.toml").write_text(packed)  # a complete parameter set of the model
-    assert ef.load_params(tmp_path / "p.toml") == ef.with_overrides(ef.default_params(), {"initial.PIP_deg": 20.0})
+    # without --params: the packaged defaults with the FMU's numerics, then --set
+    assert ef.load_params(tmp_path / "p.toml") == ef.with_overrides(fmu_default_params(), {"initial.PIP_deg": 20.0})
+    assert fmu_default_params() == ef.with_overrides(ef.default_params(), FMU_NUMERICS)
+    # with --params: that file as it is
+    (tmp_path / "lib.toml").write_text(to_toml(ef.default_params()))
+    assert main(["fmu", "build", "--out", str(tmp_path / "lib.fmu"), "--params", str(tmp_path / "lib.toml")]) == 0
+    with zipfile.ZipFile(tmp_path / "lib.fmu") as z:
+        (tmp_path / "q.toml").write_text(z.read(f"resources/{PARAMS_RESOURCE}").decode())
+    assert ef.load_params(tmp_path / "q.toml") == ef.default_params()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -134,23 +143,30 @@ def test_default_experiment_is_fig6_and_ends_at_its_stop_rule(fmus, fig6, fmi):
     assert np.abs(angles_deg(r[first]) - library_angles_deg(fig6)).max() < 0.2
 
 
-def test_force_drive_reaches_the_posture_of_the_library_force_run(fmus):
-    forces = {"FDS": 0.8, "FDP": 0.6}
-    n = 800
-    params = ef.default_params()
+def library_force_run(params, forces, n):
+    """Joint angles [deg] after n output intervals of the library's force drive (``Stepper`` chunks)."""
     model = ef.build_model(params, drive="force")
     model.drive.force.update(forces)
     stepper = ef.Stepper(model)
     for k in range(1, n + 1):  # in chunks of the output interval, as the library's runs step
         stepper.advance(k * DT)
-    expected = np.degrees(model.joint_state()[0])
     stepper.finalize()
+    return np.degrees(model.joint_state()[0])
+
+
+def test_force_drive_reaches_the_posture_of_the_library_force_run(fmus):
+    forces = {"FDS": 0.8, "FDP": 0.6}
+    n = 800
+    same_numerics = library_force_run(fmu_default_params(), forces, n)
+    library = library_force_run(ef.default_params(), forces, n)
     slave = Slave(fmus[2], start={"drive": "force"})
     slave.set({f"force_{t}": f for t, f in forces.items()})
     rows = slave.advance(n)
     slave.close()
-    assert np.abs(np.degrees(rows[-1, :3]) - expected).max() < 1e-6
-    assert expected[1] - params.initial.PIP_deg > 10
+    assert np.abs(np.degrees(rows[-1, :3]) - same_numerics).max() < 1e-6
+    # the FMU's numerics (adaptive steps, symbolic, Newton 1e-5) against the library's: 2.8e-4 deg measured
+    assert np.abs(np.degrees(rows[-1, :3]) - library).max() < 0.01
+    assert library[1] - ef.default_params().initial.PIP_deg > 10
     np.testing.assert_allclose(rows[-1, 3:], [forces["FDS"], forces["FDP"]], rtol=1e-2)
 
 

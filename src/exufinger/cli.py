@@ -52,23 +52,26 @@ def common_parent() -> argparse.ArgumentParser:
     return p
 
 
-def base_params(args: argparse.Namespace) -> Params:
-    return load_params(args.params) if getattr(args, "params", None) else default_params()
+def base_params(args: argparse.Namespace, defaults: Params | None = None) -> Params:
+    """``--params`` if given, else ``defaults`` (the packaged defaults if None)."""
+    if getattr(args, "params", None):
+        return load_params(args.params)
+    return defaults if defaults is not None else default_params()
 
 
 def overrides_of(args: argparse.Namespace) -> dict[str, Any]:
     return parse_overrides(getattr(args, "overrides", []) or [])
 
 
-def resolved_params(args: argparse.Namespace, scenario: str | None = None) -> Params:
-    """The command's parameters: ``--params`` (or the packaged defaults), its ``--set`` overrides and, if
-    ``scenario`` is given, that scenario's own overrides."""
+def resolved_params(args: argparse.Namespace, scenario: str | None = None, defaults: Params | None = None) -> Params:
+    """The command's parameters: ``--params`` (or ``defaults``, the packaged defaults if None), its
+    ``--set`` overrides and, if ``scenario`` is given, that scenario's own overrides."""
     from .simulate import scenario_params
     from .params import with_overrides
 
     if scenario:
-        return scenario_params(scenario, base_params(args), overrides_of(args))
-    return with_overrides(base_params(args), overrides_of(args))
+        return scenario_params(scenario, base_params(args, defaults), overrides_of(args))
+    return with_overrides(base_params(args, defaults), overrides_of(args))
 
 
 def print_json(obj: Any) -> None:

@@ -79,7 +79,14 @@ PARAMETERS: dict[str, tuple[str, str]] = {
     **{f"initial.{j}_deg": ("fixed", f"initial {j} flexion") for j in JOINTS},
     "rope.axial_stiffness": ("fixed", "rope axial stiffness EA"),
     "rope.axial_damping": ("fixed", "rope axial damping DA"),
-    "simulation.step": ("fixed", "internal integration step (a communication step is split into steps of at most this)"),
+    "simulation.step": ("fixed", "internal integration step: the fixed step, or the smallest adaptive one (a "
+                                 "communication step is split into equal steps of at most this, or of the "
+                                 "adaptive size)"),
+    "simulation.step_control": ("fixed", "'adaptive': steps from simulation.step up to the communication step, "
+                                         "sized by a local error estimate; 'fixed': steps of simulation.step"),
+    "simulation.step_tolerance": ("fixed", "adaptive steps: local error estimate of the phalanx rotations the "
+                                           "step size aims at"),
+    "simulation.newton_tolerance": ("fixed", "relative tolerance of each step's Newton iteration"),
     "simulation.user_functions": ("fixed", "passive torques and drive as Python user functions ('python', the "
                                            "reference) or exudyn.symbolic ones ('symbolic', faster, same results)"),
     "simulation.stop_angle_deg": ("fixed", "flexion at which the FMU asks to end the simulation (if stop_at_angle)"),
@@ -89,6 +96,21 @@ PARAMETERS: dict[str, tuple[str, str]] = {
                                         f"carries the whole shortening") for t in TENDONS},
 }
 """Parameter (dotted key of :class:`~exufinger.params.Params`) -> (variability, description)."""
+
+FMU_NUMERICS: dict[str, Any] = {
+    "simulation.user_functions": "symbolic",
+    "simulation.step_control": "adaptive",
+    "simulation.newton_tolerance": 1e-5,
+}
+"""What an FMU built from the packaged defaults changes in them: the numerics that make it run faster
+than real time. The model is the same; docs/PERFORMANCE.md gives what this costs in accuracy."""
+
+
+def fmu_default_params() -> Params:
+    """The packaged defaults with :data:`FMU_NUMERICS`: the parameters of an FMU built without
+    ``--params`` (and of an :class:`FmuCore` without a base)."""
+    return with_overrides(default_params(), FMU_NUMERICS)
+
 
 FMU_PARAMETERS: dict[str, tuple[str, Any, str]] = {
     "drive": ("String", "length", "'length': the shortening inputs drive the ropes; 'force': the force inputs do"),
@@ -206,7 +228,7 @@ class FingerCoSim:
         self._ramp = {t: 0.0 for t in TENDONS}
         self._previous: tuple[float, dict[str, float]] | None = None
         self._sampler = Sampler(self.model)
-        self.outputs: dict[str, float | bool] = self._compute_outputs()
+        self._after_step()
 
     @property
     def time(self) -> float:
@@ -228,7 +250,7 @@ class FingerCoSim:
         sim = self.params.simulation
         watched = sim.watched_joints()
         limit = math.radians(sim.stop_angle_deg)
-        return any(self.outputs[f"theta_{j}"] >= limit for j in watched)
+        return any(self._state[0][JOINTS.index(j)] >= limit for j in watched)
 
     def check_step(self, t: float, dt: float) -> None:
         """Raise ValueError if :meth:`do_step` would refuse ``(t, dt)`` (it then changes nothing)."""
@@ -265,26 +287,27 @@ class FingerCoSim:
             if self.model.symbolic_drive is not None:
                 self.model.symbolic_drive.sync(drive)
             self._stepper.solver.InitializeSolverInitialConditions(self.model.mbs, self._stepper.settings)
-        self._advance(t_now + dt)
+            self._stepper.forget_jacobian()
+        self._stepper.advance(t_now + dt)
         for tn in TENDONS:
             self._ramp[tn] += self.speed[tn] * dt
         self._previous = (t_now, {tn: self.inputs[f"shortening_{tn}"] for tn in TENDONS})
-        self.outputs = self._compute_outputs()
+        self._after_step()
 
-    def _advance(self, t_end: float) -> None:
-        stepper = self._stepper
-        h = self.params.simulation.step
-        n = max(1, math.ceil((t_end - stepper.t) / h - 1e-6))
-        if abs(n * h - (t_end - stepper.t)) > 1e-12:
-            # a communication step that is not a multiple of simulation.step: n equal shorter steps
-            stepper.h = (t_end - stepper.t) / n
-        try:
-            stepper.advance(t_end)
-        finally:
-            stepper.h = h
+    def _after_step(self) -> None:
+        # the fault checks run every step; the outputs are computed when first read
+        self._state = self._sampler.check(self.time)
+        self._outputs: dict[str, float | bool] | None = None
+
+    @property
+    def outputs(self) -> dict[str, float | bool]:
+        """The outputs of :data:`OUTPUTS` now, by name (computed once per communication point)."""
+        if self._outputs is None:
+            self._outputs = self._compute_outputs()
+        return self._outputs
 
     def _compute_outputs(self) -> dict[str, float | bool]:
-        row = self._sampler.measure(self.time)
+        row = self._sampler.signals(self.time, self._state)
         out: dict[str, float | bool] = {}
         for j in JOINTS:
             out[f"theta_{j}"], out[f"omega_{j}"] = row[f"theta_{j}"], row[f"omega_{j}"]
@@ -316,14 +339,16 @@ class FingerCoSim:
                 "time": sd.GetTime(),
                 "solver_time": self._stepper.solver.it.currentTime,
             },
-            "history": {"times": history.times[k:], "values": [v.tolist() for v in history.values[k:]],
-                        "current_delayed": history.current_delayed.tolist()},
+            "history": {"times": history.times[k:], "values": [list(v) for v in history.values[k:]],
+                        "current_delayed": list(history.current_delayed)},
             "drive": {"s0": dict(drive.s0), "v": dict(drive.v), "t0": drive.t0, "force": dict(drive.force)},
             "inputs": dict(self.inputs),
             "speed": dict(self.speed),
             "ramp": dict(self._ramp),
             "previous": None if self._previous is None else [self._previous[0], dict(self._previous[1])],
+            "stepper": self._stepper.get_state(),
             "last_length": dict(self._sampler.last_length),
+            "joint_state": [v.tolist() for v in self._state],
             "outputs": dict(self.outputs),
         }
 
@@ -332,8 +357,10 @@ class FingerCoSim:
         self._restore_exudyn(state["exudyn"], state["time"])
         history = self.model.history
         history.times = list(state["history"]["times"])
-        history.values = [np.array(v, dtype=float) for v in state["history"]["values"]]
-        history.current_delayed = np.array(state["history"]["current_delayed"], dtype=float)
+        history.values = [tuple(float(x) for x in v) for v in state["history"]["values"]]
+        history.current_delayed = tuple(float(x) for x in state["history"]["current_delayed"])
+        if self.model.symbolic_passive is not None:  # the symbolic copy of current_delayed
+            self.model.symbolic_passive.set_delayed(history.current_delayed)
         drive = self.model.drive
         drive.s0, drive.v = dict(state["drive"]["s0"]), dict(state["drive"]["v"])
         drive.t0, drive.force = state["drive"]["t0"], dict(state["drive"]["force"])
@@ -342,8 +369,10 @@ class FingerCoSim:
         self._ramp = dict(state["ramp"])
         prev = state["previous"]
         self._previous = None if prev is None else (prev[0], dict(prev[1]))
+        self._stepper.set_state(state["stepper"])
         self._sampler.last_length = dict(state["last_length"])
-        self.outputs = dict(state["outputs"])
+        self._state = tuple(np.array(v, dtype=float) for v in state["joint_state"])
+        self._outputs = dict(state["outputs"])
 
     def _restore_exudyn(self, ex: Mapping[str, Any], t: float) -> None:
         sd = self.model.mbs.systemData
@@ -394,7 +423,7 @@ class FmuCore:
     a state (or the instance is reset, which makes a new one)."""
 
     def __init__(self, base: Params | None = None):
-        self.base = base if base is not None else default_params()
+        self.base = base if base is not None else fmu_default_params()
         self.variables = {v.name: v for v in fmu_variables(self.base)}
         self.values: dict[str, Any] = {key: _parameter_value_and_unit(self.base, key)[0] for key in PARAMETERS}
         self.values.update({name: start for name, (_, start, _) in FMU_PARAMETERS.items()})
@@ -463,6 +492,9 @@ class FmuCore:
                 warning = (f"input {name} = {value!r} N is negative: the force drive applies 0 N while it stays "
                            f"negative (a rope cannot push)")
             self.inputs[name] = value
+            if self._cosim is not None:
+                self._cosim.set_input(name, value)
+            return warning
         elif var.variability == "fixed":
             if self.initialized:
                 raise ValueError(f"{name} is a fixed parameter: it cannot change after initialization")

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable
 from xml.etree.ElementTree import Element, SubElement
 
-from .params import Params, default_params, load_params, to_toml
+from .params import Params, load_params, to_toml
 
 if TYPE_CHECKING:
     from .cosim import Variable
@@ -38,8 +38,11 @@ def slave_source(fmi: int) -> Path:
 
 
 def load_resource_params(path: Path) -> Params:
-    """The parameter set stored in an FMU's resources (the package defaults if there is none)."""
-    return load_params(path) if path.is_file() else default_params()
+    """The parameter set stored in an FMU's resources (:func:`~exufinger.cosim.fmu_default_params` if
+    there is none)."""
+    from .cosim import fmu_default_params
+
+    return load_params(path) if path.is_file() else fmu_default_params()
 
 
 def build_script_fmu(script: str | Path, out: str | Path, fmi: int = 2, project_files: Iterable[Path] = (),
@@ -73,9 +76,12 @@ def build_script_fmu(script: str | Path, out: str | Path, fmi: int = 2, project_
 
 
 def build_fmu(out: str | Path, fmi: int = 2, params: Params | None = None) -> Path:
-    """Build the finger FMU for FMI ``fmi`` (2 or 3) from ``params`` (the package defaults if None) into
+    """Build the finger FMU for FMI ``fmi`` (2 or 3) from ``params`` (if None:
+    :func:`~exufinger.cosim.fmu_default_params`, the package defaults with the FMU's numerics) into
     ``out`` (a .fmu file or a directory). Returns the FMU path."""
-    params = params if params is not None else default_params()
+    from .cosim import fmu_default_params
+
+    params = params if params is not None else fmu_default_params()
     with tempfile.TemporaryDirectory(prefix="exufinger-params-") as tmp:
         params_file = Path(tmp) / PARAMS_RESOURCE
         params_file.write_text(to_toml(params), encoding="utf-8")
@@ -166,8 +172,9 @@ def check_fmu(path: str | Path) -> list[str]:
 
 def cmd_build(args: argparse.Namespace) -> int:
     from .cli import resolved_params
+    from .cosim import fmu_default_params
 
-    params = resolved_params(args)
+    params = resolved_params(args, defaults=fmu_default_params())
     path = build_fmu(Path(args.out), fmi=args.fmi, params=params)
     print(f"wrote {path} (FMI {args.fmi}.0 co-simulation)")
     return 0
@@ -194,7 +201,11 @@ def add_commands(subparsers: argparse._SubParsersAction, common: argparse.Argume
     b = sub.add_parser("build", parents=[common], help="build the finger FMU",
                        description="Build the finger FMU (FMI 2.0 with pythonfmu or FMI 3.0 with pythonfmu3). "
                                    "--set/--params choose the parameter set packed into the FMU; its FMU "
-                                   "parameters start from those values.")
+                                   "parameters start from those values. Without --params the packaged paper "
+                                   "defaults are used with the FMU's numerics (symbolic user functions, "
+                                   "adaptive steps, Newton tolerance 1e-5: exufinger.cosim.FMU_NUMERICS); "
+                                   "e.g. --set simulation.step_control=fixed restores the library's fixed "
+                                   "0.1 ms steps.")
     b.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
     b.add_argument("--out", default=".", metavar="PATH",
                    help="the .fmu file to write, or a directory for ExufingerFingerFMI<version>.fmu (default .)")

@@ -9,6 +9,8 @@ one persistent implicit solver; the scenario runner and the FMU's co-simulation 
 from __future__ import annotations
 
 import bisect
+import math
+import weakref
 from dataclasses import dataclass, field
 
 import exudyn as exu
@@ -108,24 +110,28 @@ class FingerModel:
     history: "History"
     symbolic_passive: SymbolicPassive | None = None
     symbolic_drive: SymbolicDrive | None = None
+    _rotation_indices: tuple[int, int, int] | None = field(default=None, repr=False)
+
+    @property
+    def _reference(self) -> tuple[float, float, float]:
+        return tuple(self.reference_phi[s] for s in SEGMENTS[1:])
 
     # -- state access ------------------------------------------------------------------------
-    def _phi(self) -> tuple[np.ndarray, np.ndarray]:
-        q = self.mbs.systemData.GetODE2Coordinates()
-        v = self.mbs.systemData.GetODE2Coordinates_t()
-        phi, omega = [], []
-        for s in SEGMENTS[1:]:
-            i = self.mbs.GetNodeODE2Index(self.nodes[s]) + 2
-            phi.append(self.reference_phi[s] + q[i])
-            omega.append(v[i])
-        return np.array(phi), np.array(omega)
+    def rotation_indices(self) -> tuple[int, int, int]:
+        """ODE2 indices of the rotation coordinates of the proximal, middle and distal phalanx."""
+        if self._rotation_indices is None:
+            self._rotation_indices = tuple(self.mbs.GetNodeODE2Index(self.nodes[s]) + 2 for s in SEGMENTS[1:])
+        return self._rotation_indices
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint flexion angles (MCP, PIP, DIP) [rad] and their rates [rad/s] now."""
-        phi, omega = self._phi()
-        prox = np.concatenate(([0.0], phi[:-1]))
-        prox_w = np.concatenate(([0.0], omega[:-1]))
-        return prox - phi, prox_w - omega
+        sd = self.mbs.systemData
+        q, v = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()
+        i0, i1, i2 = self.rotation_indices()
+        r0, r1, r2 = self._reference
+        p0, p1, p2 = r0 + q[i0], r1 + q[i1], r2 + q[i2]
+        # flexion is the proximal segment's rotation minus the distal one's (about +z)
+        return np.array((-p0, p0 - p1, p1 - p2)), np.array((-v[i0], v[i0] - v[i1], v[i1] - v[i2]))
 
     def rope_length(self, tendon: str) -> float:
         """Current tendon path length [m]."""
@@ -144,41 +150,45 @@ class FingerModel:
             s = q[self.mbs.GetNodeODE2Index(self.rope_nodes[tendon])]
         return self.initial_path_length[tendon] + self.params.tendon.get(tendon).slack - s
 
-    def passive_torques(self, t: float) -> np.ndarray:
-        """Passive torque of each joint [N m] now (as the connectors compute it)."""
+    def passive_torques(self, t: float, state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """Passive torque of each joint [N m] now (as the connectors compute it); ``state``: the
+        :meth:`joint_state` if already at hand."""
         if not self.params.passive.enabled:
             return np.zeros(3)
-        theta, omega = self.joint_state()
+        theta, omega = state if state is not None else self.joint_state()
         delayed = self.history.delayed(t)
         return np.array([passive_torque.joint_torque(self.params.passive, j, theta, omega[i], delayed[i])
                          for i, j in enumerate(JOINTS)])
 
 
 class History:
-    """Joint angles of the past steps, for the delayed angle theta(t - d) of eq. (1)."""
+    """Joint angles of the past steps, for the delayed angle theta(t - d) of eq. (1). Angles are
+    (MCP, PIP, DIP) tuples [rad] (plain floats: this runs once per step)."""
 
-    def __init__(self, delay: float, theta0: np.ndarray):
+    def __init__(self, delay: float, theta0):
         self.delay = delay
+        theta0 = tuple(float(v) for v in theta0)
         self.times: list[float] = [0.0]
-        self.values: list[np.ndarray] = [np.array(theta0, dtype=float)]
-        self.current_delayed = np.array(theta0, dtype=float)
+        self.values: list[tuple[float, float, float]] = [theta0]
+        self.current_delayed: tuple[float, float, float] = theta0
 
-    def record(self, t: float, theta: np.ndarray) -> None:
+    def record(self, t: float, theta) -> None:
+        theta = (float(theta[0]), float(theta[1]), float(theta[2]))
         if t <= self.times[-1]:  # a repeated or reduced step overwrites the future
             k = bisect.bisect_left(self.times, t)
             del self.times[k:], self.values[k:]
             if not self.times:
-                self.times, self.values = [t], [np.array(theta, dtype=float)]
+                self.times, self.values = [t], [theta]
                 return
         self.times.append(t)
-        self.values.append(np.array(theta, dtype=float))
+        self.values.append(theta)
         # forget what no delayed lookup can reach any more
         if len(self.times) > 4096:
             cut = bisect.bisect_left(self.times, t - 2 * self.delay - 1e-12) - 1
             if cut > 0:
                 del self.times[:cut], self.values[:cut]
 
-    def delayed(self, t: float) -> np.ndarray:
+    def delayed(self, t: float) -> tuple[float, float, float]:
         """Angles at t - delay (linear interpolation; the initial posture before t = 0)."""
         td = t - self.delay
         if td <= self.times[0]:
@@ -188,7 +198,8 @@ class History:
             return self.values[-1]
         t0, t1 = self.times[k - 1], self.times[k]
         w = (td - t0) / (t1 - t0) if t1 > t0 else 1.0
-        return (1 - w) * self.values[k - 1] + w * self.values[k]
+        a, b = self.values[k - 1], self.values[k]
+        return (a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2]))
 
 
 BONE_COLOR = [0.93, 0.89, 0.78, 1.0]
@@ -388,11 +399,36 @@ def _passive_user_function(i, relative, prox_spring, static, stiff, B, scale, si
     return uf
 
 
-class Stepper:
-    """Advances a :class:`FingerModel` in chunks with one persistent generalized-alpha solver."""
+JACOBIAN_REUSE_ITERATIONS = 4.0
+"""The Newton Jacobian is kept from one :meth:`Stepper.advance` to the next while the previous one needed
+at most this many Newton iterations per step on average and the step size stays the same (Exudyn's
+modified Newton still updates it within a step whenever convergence is poor). A Jacobian costs about ten
+Newton iterations of this model. It pays with adaptive steps (about one step per chunk); chunks of ten
+fixed 0.1 ms steps average more iterations than this, so there it rarely applies."""
 
-    def __init__(self, model: FingerModel):
+STEP_SAFETY = 0.9
+"""Adaptive steps: factor on the step size the error estimate proposes."""
+STEP_GROWTH = 2.0
+"""Adaptive steps: largest growth of the step size from one advance to the next."""
+
+
+class Stepper:
+    """Advances a :class:`FingerModel` in chunks with one persistent generalized-alpha solver.
+
+    ``simulation.step_control = "fixed"``: every chunk is split into equal steps of at most
+    ``simulation.step``. ``"adaptive"``: each chunk is split into equal steps of the size the local error
+    estimate of the previous chunk proposes, between ``simulation.step`` and the whole chunk. The estimate
+    is the Zienkiewicz-Xie one for Newmark-type integrators, |beta - 1/6| h^2 |a(t+h) - a(t)| [rad], the
+    largest over the steps of the chunk and the three phalanx rotations; the step size aims at
+    ``simulation.step_tolerance``. A chunk is not repeated when its estimate exceeds the tolerance: the
+    next one is refined.
+    """
+
+    def __init__(self, model: FingerModel, reuse_jacobian: bool = True):
+        """``reuse_jacobian``: keep the Newton Jacobian across chunks (see
+        :data:`JACOBIAN_REUSE_ITERATIONS`); False computes a new one at the start of every chunk."""
         self.model = model
+        self.reuse_jacobian = reuse_jacobian
         p = model.params.simulation
         mbs = model.mbs
         s = exu.SimulationSettings()
@@ -402,32 +438,61 @@ class Stepper:
         ti.verboseMode = 0
         ti.generalizedAlpha.spectralRadius = p.spectral_radius
         ti.newton.useModifiedNewton = True
+        ti.newton.relativeTolerance = p.newton_tolerance
         ti.adaptiveStep = True
         ti.minimumStepSize = p.step * 1e-3
         s.solution.file.write = False
         self.settings = s
         self.h = p.step
+        """Largest step [s] (fixed step control) or the step size the next chunk starts from (adaptive)."""
         self.t = 0.0
+        self.adaptive = p.step_control == "adaptive"
+        self.error = 0.0
+        """Adaptive steps: local error estimate [rad] of the last chunk."""
+        self.keep_jacobian = False
+        """True when the next chunk reuses the Newton Jacobian of the last one."""
+        self.steps = 0
+        """Steps taken so far."""
+        self._first_step = False
+        self._h_last = 0.0
+        self._acc_previous: np.ndarray | None = None
+        self._da_max = 0.0
         history = model.history
         sd = mbs.systemData
         start = exu.ConfigurationType.StartOfStep
         rotation = [mbs.GetNodeODE2Index(model.nodes[s]) + 2 for s in SEGMENTS[1:]]
+        self._rotation = rotation
         ref = [model.reference_phi[s] for s in SEGMENTS[1:]]
         symbolic = model.symbolic_passive
+        passive = model.params.passive.enabled
+        adaptive = self.adaptive
+
+        # the pre-step function lives in mbs and must not keep this Stepper (and its solver) alive: a
+        # solver that outlives its system crashes the process when both are freed at exit
+        stepper = weakref.ref(self)
 
         def pre_step(mbs_, t):
-            # one Python call per step: record the state this step starts from (where the previous step
-            # ended; the same numbers as FingerModel.joint_state), then look up t - delay for the coming step
-            q = sd.GetODE2Coordinates(start)
-            p0, p1, p2 = ref[0] + q[rotation[0]], ref[1] + q[rotation[1]], ref[2] + q[rotation[2]]
-            history.record(sd.GetTime(start), (0.0 - p0, p0 - p1, p1 - p2))
-            history.current_delayed = history.delayed(t)
-            if symbolic is not None:
-                symbolic.set_delayed(history.current_delayed)
+            # one Python call per step
+            me = stepper()
+            if me._first_step:
+                me._first_step = False
+                if me.keep_jacobian:  # SolveSteps has just requested a new Jacobian: withdraw the request
+                    me.solver.conv.jacobianUpdateRequested = False
+            if adaptive:
+                a = sd.GetODE2Coordinates_tt(start)
+                me._track_acceleration((a[rotation[0]], a[rotation[1]], a[rotation[2]]))
+            if passive:
+                # record the state this step starts from (where the previous step ended; the same numbers
+                # as FingerModel.joint_state), then look up t - delay for the coming step
+                q = sd.GetODE2Coordinates(start)
+                p0, p1, p2 = ref[0] + q[rotation[0]], ref[1] + q[rotation[1]], ref[2] + q[rotation[2]]
+                history.record(sd.GetTime(start), (0.0 - p0, p0 - p1, p1 - p2))
+                history.current_delayed = history.delayed(t)
+                if symbolic is not None:
+                    symbolic.set_delayed(history.current_delayed)
             return True
 
-        if model.params.passive.enabled:
-            mbs.SetPreStepUserFunction(pre_step)
+        mbs.SetPreStepUserFunction(pre_step)
         if model.symbolic_drive is not None:
             model.symbolic_drive.sync(model.drive)
         self.solver = exu.MainSolverImplicitSecondOrder()
@@ -436,28 +501,84 @@ class Stepper:
         except exu.ExudynError as exc:  # e.g. initial accelerations that cannot be computed
             raise SimulationError(f"solver initialisation failed at t = 0 ({' '.join(str(exc).split())})",
                                   time=0.0) from None
+        self._zx = abs(self.solver.newmarkBeta - 1.0 / 6.0)
+        self._it = self.solver.it
+        self._sd = sd
+        self._h_min, self._tolerance = p.step, p.step_tolerance
+
+    def _track_acceleration(self, acc) -> None:
+        prev = self._acc_previous
+        if prev is not None:
+            da = max(abs(acc[0] - prev[0]), abs(acc[1] - prev[1]), abs(acc[2] - prev[2]))
+            if da > self._da_max:
+                self._da_max = da
+        self._acc_previous = acc
+
+    def forget_jacobian(self) -> None:
+        """Compute a new Newton Jacobian in the next chunk (after the solver state was changed from outside)."""
+        self.keep_jacobian = False
+        self._acc_previous = None
 
     def advance(self, t_target: float) -> None:
-        """Integrate from the current time to ``t_target`` [s] in steps of ``simulation.step``."""
-        n = int(round((t_target - self.t) / self.h))
-        if n <= 0:
+        """Integrate from the current time to ``t_target`` [s] (see the class docstring for the steps)."""
+        span = t_target - self.t
+        if span <= 1e-12:
             return
-        it = self.solver.it
+        n = max(1, math.ceil(span / self.h - 1e-6))
+        h = span / n
+        it = self._it
         it.startTime = self.t
-        it.endTime = self.t + n * self.h
+        it.endTime = t_target
         it.numberOfSteps = n
-        it.currentStepSize = self.h
-        if self.model.symbolic_drive is not None:
-            self.model.symbolic_drive.sync(self.model.drive)
+        # every chunk: the solver changes its step sizes while it steps (set all three, or a restored state
+        # would not continue bit for bit)
+        it.currentStepSize = it.maxStepSize = it.initialStepSize = h
+        if abs(h - self._h_last) > 1e-9 * h:
+            self.keep_jacobian = False  # the Jacobian depends on the step size (not on its last bits)
+        symbolic_drive = self.model.symbolic_drive
+        if symbolic_drive is not None:
+            symbolic_drive.sync(self.model.drive)
+        iterations = it.newtonStepsCount
+        self._first_step = True
+        self._da_max = 0.0
         try:
             ok = self.solver.SolveSteps(self.model.mbs, self.settings)
             detail = "" if ok else self.solver.GetErrorString()
         except exu.ExudynError as exc:  # e.g. a rope geometry the reeving system cannot evaluate
             ok, detail = False, str(exc)
         if not ok:
+            self.keep_jacobian = False
             raise SimulationError(f"solver did not converge between t = {self.t:.6f} s and {it.endTime:.6f} s "
                                   f"({' '.join(detail.split())})", time=self.t)
-        self.t = it.endTime
+        self.t = t_target
+        self.steps += n
+        self._h_last = h
+        self.keep_jacobian = self.reuse_jacobian and it.newtonStepsCount - iterations <= JACOBIAN_REUSE_ITERATIONS * n
+        if self.adaptive:
+            a = self._sd.GetODE2Coordinates_tt()
+            r = self._rotation
+            self._track_acceleration((a[r[0]], a[r[1]], a[r[2]]))
+            self.error = self._zx * h * h * self._da_max
+            factor = STEP_GROWTH
+            if self.error > 0.0:
+                factor = min(STEP_GROWTH, STEP_SAFETY * (self._tolerance / self.error) ** (1.0 / 3.0))
+            self.h = max(self._h_min, h * factor)
+
+    def get_state(self) -> dict:
+        """Step control state as plain data. The stored Jacobian cannot be saved in its factorised form, so
+        saving ends its reuse: the next chunk computes a new one, whether it continues from here or from a
+        restored copy, and both continuations are the same."""
+        self.keep_jacobian = False
+        acc = self._acc_previous
+        return {"h": self.h, "error": self.error,
+                "acc_previous": None if acc is None else [float(a) for a in acc]}
+
+    def set_state(self, state: dict) -> None:
+        """Restore :meth:`get_state` (after the solver state itself was restored)."""
+        self.h, self.error = state["h"], state["error"]
+        acc = state["acc_previous"]
+        self._acc_previous = None if acc is None else tuple(acc)
+        self.keep_jacobian = False
 
     def finalize(self) -> None:
         self.solver.FinalizeSolver(self.model.mbs, self.settings)

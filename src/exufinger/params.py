@@ -181,7 +181,7 @@ class Initial:
 @dataclass(frozen=True)
 class Simulation:
     step: float = _num(1e-6, 1e-2, "s")
-    """Integration step [s]."""
+    """Integration step [s]: the fixed step, or the smallest adaptive step (see ``step_control``)."""
     output_interval: float = _num(1e-5, 1.0, "s")
     """Spacing of the recorded samples [s]; a multiple of ``step``."""
     t_end: float = _num(0.0, 100.0, "s", lo_open=True)
@@ -194,6 +194,13 @@ class Simulation:
     """Generalized-alpha spectral radius at infinity (1 = no numerical damping)."""
     user_functions: str = _choice("python", "symbolic")
     """Passive torques as Python user functions (the readable reference) or exudyn.symbolic ones (faster)."""
+    step_control: str = _choice("fixed", "adaptive")
+    """'fixed': steps of ``step``; 'adaptive': steps from ``step`` up to a whole output interval (FMU:
+    communication step), sized by a local error estimate (see exufinger.model.Stepper)."""
+    step_tolerance: float = _num(0.0, 1e-2, "rad", lo_open=True)
+    """Adaptive steps: local error estimate [rad] of the phalanx rotations that the step size aims at."""
+    newton_tolerance: float = _num(0.0, 1e-2, "1", lo_open=True)
+    """Relative tolerance of each step's Newton iteration (Exudyn's ``newton.relativeTolerance``)."""
 
     def watched_joints(self) -> tuple[str, ...]:
         """The joints the stop angle watches."""
@@ -375,7 +382,7 @@ def validate(params: Params) -> list[str]:
     if (_is_real(sim.step) and _is_real(sim.output_interval) and _finite(sim.step) and _finite(sim.output_interval)
             and sim.step > 0):
         ratio = sim.output_interval / sim.step
-        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+        if math.isfinite(ratio) and (ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6):
             problems.append(f"simulation.output_interval = {sim.output_interval!r}: must be a whole multiple "
                             f"of simulation.step = {sim.step!r}")
     if _is_real(sim.output_interval) and _is_real(sim.t_end) and sim.output_interval > sim.t_end:

@@ -120,6 +120,16 @@ def fingertip(params: Params, angles_rad) -> np.ndarray:
     return to_world(poses["distal"], (params.segment.distal.length, 0.0))
 
 
+def fingertip_xy(params: Params, angles_rad) -> tuple[float, float]:
+    """:func:`fingertip` as two floats [m], without arrays (for per-step outputs)."""
+    x = y = phi = 0.0
+    for i, seg in enumerate(SEGMENTS[1:]):
+        phi -= float(angles_rad[i])
+        length = params.segment.phalanx(seg).length
+        x, y = x + length * math.cos(phi), y + length * math.sin(phi)
+    return x, y
+
+
 def joint_centres(params: Params, angles_rad) -> np.ndarray:
     """World positions [m] of MCP, PIP, DIP and the tip, shape (4, 2)."""
     poses = segment_poses(params, angles_rad)
@@ -226,20 +236,135 @@ def reeving(params: Params, tendon: str, angles, path: Sequence[PathElement] | N
     return Reeving(length=length, wraps=wraps)
 
 
+def _local_sheaves(path: Sequence[PathElement]) -> list[int] | None:
+    """Indices of the sheaves of ``path`` if every span that crosses a joint ends at a sheave whose
+    neighbours lie on the two segments of its joint (its wrap then depends on that joint's angle
+    alone), else None."""
+    sheaves = []
+    for i in range(len(path) - 1):
+        a, b = path[i], path[i + 1]
+        if a.segment == b.segment:
+            continue
+        if not ((a.radius > 0 and _is_local(path, i)) or (b.radius > 0 and _is_local(path, i + 1))):
+            return None
+    for i, el in enumerate(path):
+        if el.radius > 0:
+            if not _is_local(path, i):
+                return None
+            sheaves.append(i)
+    return sheaves
+
+
+def _is_local(path: Sequence[PathElement], i: int) -> bool:
+    k = JOINTS.index(path[i].joint)
+    own = {SEGMENTS[k], SEGMENTS[k + 1]}
+    return 0 < i < len(path) - 1 and {path[i - 1].segment, path[i].segment, path[i + 1].segment} <= own
+
+
+def _sheave_wrap(params: Params, angles, path: Sequence[PathElement], i: int) -> float | None:
+    """Wrap [rad] of the sheave ``path[i]`` (the rule of :func:`reeving`), None where undefined."""
+    pts = _world_points(params, angles, path[i - 1:i + 2])
+    r = [el.axis_z * el.radius for el in path[i - 1:i + 2]]
+    n_in, n_out = _tangent_normal(pts[0], r[0], pts[1], r[1]), _tangent_normal(pts[1], r[1], pts[2], r[2])
+    if n_in is None or n_out is None:
+        return None
+    ang = path[i].axis_z * math.atan2(n_in[0] * n_out[1] - n_in[1] * n_out[0], n_in[0] * n_out[0] + n_in[1] * n_out[1])
+    return ang % (2 * math.pi)
+
+
+def _valid_interval(params: Params, path: Sequence[PathElement], i: int, angles0) -> tuple[float, float] | None:
+    """The interval [rad] of the sheave's joint angle around ``angles0`` (MCP, PIP, DIP) inside which its
+    wrap stays in :data:`WRAP_RANGE`: scanned in 2 degree steps up to half a turn either way, each end then
+    bisected to 1e-10 rad on the valid side. None if ``angles0`` itself is outside."""
+    k = JOINTS.index(path[i].joint)
+    lo, hi = WRAP_RANGE
+
+    def valid(theta: float) -> bool:
+        angles = list(angles0)
+        angles[k] = theta
+        w = _sheave_wrap(params, angles, path, i)
+        return w is not None and lo <= w <= hi
+
+    theta0 = float(angles0[k])
+    if not valid(theta0):
+        return None
+    ends = []
+    for direction in (-1.0, 1.0):
+        inside, outside = theta0, None
+        for n in range(1, 91):
+            theta = theta0 + direction * math.radians(2.0 * n)
+            if not valid(theta):
+                outside = theta
+                break
+            inside = theta
+        if outside is not None:
+            while abs(outside - inside) > 1e-10:
+                mid = 0.5 * (inside + outside)
+                inside, outside = (mid, outside) if valid(mid) else (inside, mid)
+        ends.append(inside)
+    return ends[0], ends[1]
+
+
 class RoutingMonitor:
     """Watches successive postures of a run for the fault of the tendon routing: a sheave wrap leaving
-    :data:`WRAP_RANGE`, or jumping between two checks (the rope skipping around a sheave)."""
+    :data:`WRAP_RANGE`, or jumping between two checks (the rope skipping around a sheave).
+
+    With the usual routing each sheave's wrap depends on its own joint's angle only; the monitor then
+    computes once the joint-angle interval around the initial posture inside which every wrap is valid,
+    and a posture inside all intervals passes without evaluating the paths. Every other posture (and
+    every posture of a routing without that property, e.g. with pulleys removed) gets the full check,
+    which alone reports faults."""
 
     def __init__(self, params: Params, paths: Mapping[str, Sequence[PathElement]] | None = None):
         self.params = params
         self.paths = {t: list(paths[t]) if paths is not None else tendon_path(params, t) for t in TENDONS}
         self.last: dict[tuple[str, str], float] = {}
+        self._last_angles: tuple[float, float, float] | None = None
+        """Angles of the last check if it passed by the intervals (``last`` then holds no wraps)."""
+        self.passed_by_intervals = False
+        """True if the last check passed by the intervals (every wrap continuous and in range since the
+        previous check that did so: no rope can have skipped around a sheave)."""
+        self.intervals: dict[int, tuple[float, float]] | None = self._intervals()
+        """Joint index -> valid angle interval [rad] (the intersection over its sheaves), or None: every
+        check is a full check."""
+
+    def _intervals(self) -> dict[int, tuple[float, float]] | None:
+        angles0 = [math.radians(a) for a in self.params.initial.angles_deg()]
+        out: dict[int, tuple[float, float]] = {}
+        for tendon in TENDONS:
+            path = self.paths[tendon]
+            sheaves = _local_sheaves(path)
+            if sheaves is None:
+                return None
+            for i in sheaves:
+                interval = _valid_interval(self.params, path, i, angles0)
+                if interval is None:
+                    return None
+                k = JOINTS.index(path[i].joint)
+                lo, hi = out.get(k, (-math.inf, math.inf))
+                out[k] = (max(lo, interval[0]), min(hi, interval[1]))
+        return out
 
     def check(self, angles) -> tuple[str, str] | None:
         """None if the posture ``angles`` (MCP, PIP, DIP) [rad] is valid, else (where, what happened).
         Non-finite angles are not judged: that is a diverged solver, for the caller to report."""
+        intervals = self.intervals
+        if intervals is not None and all(lo <= angles[k] <= hi for k, (lo, hi) in intervals.items()):
+            self._last_angles = (float(angles[0]), float(angles[1]), float(angles[2]))
+            self.last = {}
+            self.passed_by_intervals = True
+            return None
+        self.passed_by_intervals = False
         if not all(math.isfinite(a) for a in angles):
             return None
+        if self._last_angles is not None:
+            # the last check passed by the intervals: its wraps, for the jump test
+            self.last = {(t, j): w for t in TENDONS
+                         for j, w in reeving(self.params, t, self._last_angles, self.paths[t]).wraps.items()}
+            self._last_angles = None
+        return self._full_check(angles)
+
+    def _full_check(self, angles) -> tuple[str, str] | None:
         lo, hi = WRAP_RANGE
         wraps: dict[tuple[str, str], float] = {}
         for tendon in TENDONS:
@@ -264,5 +389,5 @@ class RoutingMonitor:
         return None
 
 
-__all__ = ["PathElement", "tendon_path", "path_problems", "segment_poses", "to_world", "fingertip",
+__all__ = ["PathElement", "tendon_path", "path_problems", "segment_poses", "to_world", "fingertip", "fingertip_xy",
            "joint_centres", "JOINTS", "WRAP_RANGE", "PathGeometryError", "Reeving", "reeving", "RoutingMonitor"]

@@ -10,7 +10,7 @@ import numpy as np
 from .model import FingerModel, SimulationError, Stepper, build_model
 from .params import JOINTS, TENDONS, ParameterError, Params, default_params, with_overrides
 from .result import Result
-from .routing import RoutingMonitor, fingertip
+from .routing import RoutingMonitor, fingertip_xy
 from . import scenarios
 
 SLACK_TENSION = 0.0
@@ -43,35 +43,54 @@ class Sampler:
 
     def __init__(self, model: FingerModel):
         self.model = model
-        self.last_length = {t: model.initial_path_length[t] for t in TENDONS}
-        """Path length [m] of each rope at the previous measurement (part of a co-simulation state)."""
+        self.last_length: dict[str, float | None] = {t: model.initial_path_length[t] for t in TENDONS}
+        """Path length [m] of each rope at the previous check, None if that check passed by the routing
+        monitor's intervals (part of a co-simulation state)."""
         radii = [el.radius for t in TENDONS for el in model.paths[t] if el.radius > 0]
         # a rope that jumps over a sheave changes its length by 2*pi*r at once
         self._jump = math.pi * min(radii) if radii else math.inf
         self._routing = RoutingMonitor(model.params, model.paths)
 
-    def measure(self, t: float) -> dict[str, float]:
-        """All signals at the model's current state, time ``t`` [s]; raises SimulationError on a fault."""
+    def check(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """The joint angles [rad] and rates [rad/s] now, time ``t`` [s], after the fault checks: the
+        posture inside the range the routing can wrap, no rope length jump, a finite state. Raises
+        SimulationError on a fault."""
         m = self.model
         theta, omega = m.joint_state()
+        problem = self._routing.check(theta)
+        if problem is not None:
+            hint = " (the initial posture: see initial.MCP_deg, initial.PIP_deg, initial.DIP_deg)" if t == 0.0 else ""
+            raise SimulationError(f"{problem[1]} at t = {t:.4f} s{hint}", time=t, where=problem[0])
+        if self._routing.passed_by_intervals:
+            # every wrap stayed in range: no length jump is possible, and none is looked for
+            if self.last_length[TENDONS[0]] is not None:
+                self.last_length = {tn: None for tn in TENDONS}
+        else:
+            for tn in TENDONS:
+                length = m.rope_length(tn)
+                last = self.last_length[tn]
+                if last is not None and abs(length - last) > self._jump:
+                    raise SimulationError(
+                        f"tendon {tn}: path length jumped by {1e3 * (length - last):.2f} mm at "
+                        f"t = {t:.4f} s: the posture (MCP {math.degrees(theta[0]):.1f}, PIP {math.degrees(theta[1]):.1f}, "
+                        f"DIP {math.degrees(theta[2]):.1f} deg) left the range its sheaves can wrap "
+                        f"(hyperextension beyond the guide margin)", time=t, where=tn)
+                self.last_length[tn] = length
+        if not math.isfinite(theta[0] + theta[1] + theta[2] + omega[0] + omega[1] + omega[2]):  # nan and inf propagate
+            raise SimulationError(f"non-finite state at t = {t:.4f} s (solver diverged)", time=t)
+        return theta, omega
+
+    def signals(self, t: float, state: tuple[np.ndarray, np.ndarray]) -> dict[str, float]:
+        """Every signal now, time ``t`` [s], from the :meth:`check` result ``state`` of this instant."""
+        m = self.model
+        theta, omega = state
         row: dict[str, float] = {}
         for i, j in enumerate(JOINTS):
             row[f"theta_{j}"] = float(theta[i])
             row[f"theta_{j}_deg"] = math.degrees(theta[i])
             row[f"omega_{j}"] = float(omega[i])
-        problem = self._routing.check(theta)
-        if problem is not None:
-            hint = " (the initial posture: see initial.MCP_deg, initial.PIP_deg, initial.DIP_deg)" if t == 0.0 else ""
-            raise SimulationError(f"{problem[1]} at t = {t:.4f} s{hint}", time=t, where=problem[0])
         for tn in TENDONS:
             length = m.rope_length(tn)
-            if abs(length - self.last_length[tn]) > self._jump:
-                raise SimulationError(
-                    f"tendon {tn}: path length jumped by {1e3 * (length - self.last_length[tn]):.2f} mm at "
-                    f"t = {t:.4f} s: the posture (MCP {math.degrees(theta[0]):.1f}, PIP {math.degrees(theta[1]):.1f}, "
-                    f"DIP {math.degrees(theta[2]):.1f} deg) left the range its sheaves can wrap "
-                    f"(hyperextension beyond the guide margin)", time=t, where=tn)
-            self.last_length[tn] = length
             tension = m.rope_tension(tn)
             row[f"tension_{tn}"] = tension
             row[f"path_length_{tn}"] = length
@@ -81,14 +100,18 @@ class Sampler:
             else:
                 row[f"shortening_{tn}"] = m.initial_path_length[tn] + m.params.tendon.get(tn).slack - m.rope_rest_length(tn, t)
             row[f"slack_{tn}"] = 1.0 if tension <= SLACK_TENSION else 0.0
-        tip = fingertip(m.params, theta)
-        row["tip_x"], row["tip_y"] = float(tip[0]), float(tip[1])
-        tau = m.passive_torques(t)
+        row["tip_x"], row["tip_y"] = fingertip_xy(m.params, theta)
+        tau = m.passive_torques(t, state)
         for i, j in enumerate(JOINTS):
             row[f"torque_passive_{j}"] = float(tau[i])
         if not all(math.isfinite(v) for v in row.values()):
             raise SimulationError(f"non-finite state at t = {t:.4f} s (solver diverged)", time=t)
         return row
+
+    def measure(self, t: float) -> dict[str, float]:
+        """All signals at the model's current state, time ``t`` [s] (:meth:`check`, then :meth:`signals`);
+        raises SimulationError on a fault."""
+        return self.signals(t, self.check(t))
 
 
 class Recorder:

@@ -1,0 +1,159 @@
+"""Step control and Jacobian reuse of exufinger.model.Stepper, the FMU's numerics built on them, and the
+routing monitor's interval check that keeps the per-step fault checks cheap."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import exufinger as ef
+from exufinger import routing, scenarios
+from exufinger.cosim import FingerCoSim, fmu_default_params
+
+ADAPTIVE = {"simulation.step_control": "adaptive"}
+
+
+def angles_deg(result):
+    return np.column_stack([result[f"theta_{j}_deg"] for j in ef.JOINTS])
+
+
+@pytest.mark.parametrize("name", scenarios.names())
+def test_adaptive_steps_follow_the_fixed_step_run(name):
+    fixed = ef.simulate(name)
+    adaptive = ef.simulate(name, overrides=ADAPTIVE)
+    # the stop rule fires on the same sample, and the joint angles agree on every sample
+    assert adaptive.stop_reason == fixed.stop_reason
+    np.testing.assert_array_equal(adaptive.time, fixed.time)
+    # measured: 0.019 deg for fig5-no-passive (rope take-up without passive damping), at most 0.0015 deg
+    # for the others, at simulation.step_tolerance = 1e-6 rad
+    assert np.abs(angles_deg(adaptive) - angles_deg(fixed)).max() < 0.05
+
+
+def chunked_steps(params, n_chunks, dt=1e-3):
+    """Steps per chunk of ``dt`` [s] of a Stepper on ``params`` (constant-speed drive)."""
+    model = ef.build_model(params)
+    stepper = ef.Stepper(model)
+    counts = []
+    for k in range(1, n_chunks + 1):
+        before = stepper.steps
+        stepper.advance(k * dt)
+        counts.append(stepper.steps - before)
+    stepper.finalize()
+    return counts, stepper
+
+
+def test_adaptive_steps_refine_the_transients_and_coarsen_later():
+    params = ef.scenario_params("fig6-passive", overrides=ADAPTIVE)
+    counts, stepper = chunked_steps(params, 400)
+    assert counts[0] == 10  # the first chunk starts at simulation.step (0.1 ms)
+    assert max(counts[5:12]) >= 5  # the ropes become taut around 6 ms: refined again
+    late = counts[100:]
+    assert sum(late) / len(late) < 1.1  # from 0.1 s on about one step per 1 ms chunk
+    assert 0 < stepper.error < 1e-4  # the local error estimate [rad] of the last chunk
+
+
+def test_step_tolerance_sets_the_accuracy():
+    fixed = angles_deg(ef.simulate("fig6-passive"))
+    devs = []
+    for tol in (1e-4, 1e-6):
+        r = ef.simulate("fig6-passive", overrides={**ADAPTIVE, "simulation.step_tolerance": tol})
+        n = min(len(r.time), len(fixed))
+        devs.append(np.abs(angles_deg(r)[:n] - fixed[:n]).max())
+    assert devs[1] < devs[0]
+
+
+def test_jacobian_reuse_saves_jacobians_and_keeps_the_results():
+    params = ef.scenario_params("fig6-passive", overrides=ADAPTIVE)
+    runs = {}
+    for reuse in (True, False):
+        model = ef.build_model(params)
+        stepper = ef.Stepper(model, reuse_jacobian=reuse)
+        angles = []
+        for k in range(1, 601):
+            stepper.advance(k * 1e-3)
+            angles.append(model.joint_state()[0])
+        runs[reuse] = (np.degrees(np.array(angles)), stepper.solver.it.newtonJacobiCount)
+        stepper.finalize()
+    # both converge each step to the Newton tolerance (1e-8): the trajectories agree to far below the
+    # integration error (measured 4e-8 deg)
+    assert np.abs(runs[True][0] - runs[False][0]).max() < 1e-6
+    assert runs[False][1] >= 600  # a new Jacobian at every 1 ms chunk ...
+    assert runs[True][1] < 0.6 * runs[False][1]  # ... against 313 with reuse
+
+
+def test_fmu_numerics_cost_per_communication_step_and_accuracy():
+    """The FMU's defaults over the Fig. 6 run at 1 ms communication steps: integration steps and Newton
+    Jacobians per communication step (deterministic counts, the solver's main costs), and the end posture
+    against the library's fixed 0.1 ms steps."""
+    lib = ef.simulate("fig6-passive")
+    cosim = FingerCoSim(fmu_default_params())
+    n = 0
+    while not cosim.stop_reached:
+        cosim.do_step(cosim.time, 1e-3)
+        n += 1
+    it = cosim._stepper.solver.it
+    # measured 1.13 steps, 0.32 Jacobians and 3.05 Newton iterations per communication step
+    assert cosim._stepper.steps / n < 1.25
+    assert it.newtonJacobiCount / n < 0.4
+    assert n == round(lib.t_stop / 1e-3)  # the stop rule fires on the library's sample
+    end = np.degrees([cosim.outputs[f"theta_{j}"] for j in ef.JOINTS])
+    assert np.abs(end - angles_deg(lib)[-1]).max() < 1e-3  # measured 1.5e-5 deg
+
+
+# ----------------------------------------------------------------------------------------------
+# the routing monitor's interval check
+
+def fresh_check(monitor, angles, full):
+    """One check on a copy of ``monitor`` without history: by intervals, or the full path evaluation."""
+    m = routing.RoutingMonitor.__new__(routing.RoutingMonitor)
+    m.__dict__.update(monitor.__dict__, last={}, _last_angles=None)
+    return (m._full_check(angles) if full else m.check(angles)) is None
+
+
+ROUTINGS = {
+    "default": {},
+    "PIP sheave on the middle phalanx": {"routing.sheave_segment.PIP": "middle"},
+    "MCP and DIP sheaves distal": {"routing.sheave_segment.MCP": "proximal", "routing.sheave_segment.DIP": "distal"},
+    "initial posture flexed": {"initial.MCP_deg": 60.0, "initial.PIP_deg": 90.0, "initial.DIP_deg": 45.0},
+}
+MONITORS = {name: routing.RoutingMonitor(ef.with_overrides(ef.default_params(), ov)) for name, ov in ROUTINGS.items()}
+
+angle = st.floats(min_value=-math.radians(90.0), max_value=math.radians(270.0), allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(name=st.sampled_from(sorted(MONITORS)), angles=st.tuples(angle, angle, angle))
+def test_property_interval_check_agrees_with_the_full_check(name, angles):
+    monitor = MONITORS[name]
+    assert monitor.intervals is not None
+    assert fresh_check(monitor, angles, full=False) == fresh_check(monitor, angles, full=True)
+
+
+def test_interval_ends_are_the_wrap_limits():
+    monitor = MONITORS["default"]
+    for k, (lo, hi) in monitor.intervals.items():
+        for end, outward in ((lo, -1.0), (hi, 1.0)):
+            angles = np.zeros(3)
+            angles[k] = end
+            assert fresh_check(monitor, angles, full=True)  # the end itself is valid
+            if abs(end) < math.radians(170.0):  # an end not set by the half-turn scan limit
+                angles[k] = end + outward * 1e-6
+                assert not fresh_check(monitor, angles, full=True)
+
+
+def test_routings_whose_wraps_couple_joints_get_the_full_check():
+    for key in ("routing.pulleys.proximal", "routing.pulleys.middle"):
+        monitor = routing.RoutingMonitor(ef.with_overrides(ef.default_params(), {key: False}))
+        assert monitor.intervals is None
+        assert monitor.check(np.radians([14.0, 7.0, 7.0])) is None and not monitor.passed_by_intervals
+
+
+def test_a_skip_after_interval_checks_is_still_caught():
+    p = ef.default_params()
+    monitor = routing.RoutingMonitor(p)
+    lo = monitor.intervals[0][0]
+    assert monitor.check(np.array([lo + 0.05, 0.0, 0.0])) is None and monitor.passed_by_intervals
+    where, text = monitor.check(np.array([lo - math.radians(8.0), 0.0, 0.0]))
+    assert where.endswith("/MCP") and "skipped around" in text
