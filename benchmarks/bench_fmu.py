@@ -89,7 +89,8 @@ def ramp_accuracy(fmu_path: Path, step: float) -> dict[str, Any]:
 
     lib = ef.simulate("fig6-passive")
     t = np.arange(round(lib.t_stop / step) + 2) * step
-    sig = np.zeros(len(t), dtype=[("time", float)] + [(n, float) for n in INPUTS])
+    names = [*INPUTS, "force_FDS", "force_FDP"]  # every input (the force inputs stay 0 in length drive)
+    sig = np.zeros(len(t), dtype=[("time", float)] + [(n, float) for n in names])
     sig["time"] = t
     for tn in ef.TENDONS:
         sig[f"shortening_{tn}"] = lib.params.tendon.get(tn).speed * t

@@ -253,3 +253,20 @@ def test_benchmark_suite_quick_run_writes_its_json(tmp_path):
     assert np.allclose(variants["python"]["final_deg"], variants["symbolic"]["final_deg"], rtol=0, atol=2e-3)
     assert res["sweep"]["workers_1"]["backend"] == "serial" and res["sweep"]["workers_2"]["backend"] == "multiprocessing"
     assert res["sweep"]["speedup_2_workers"] > 0
+
+
+@pytest.mark.slow
+def test_benchmark_fmu_section_quick_run(tmp_path):
+    out = tmp_path / "bench.json"
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--only", "fmu",
+                           "--out", str(out)], capture_output=True, text=True, timeout=900, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    fmu = json.loads(out.read_text())["fmu"]
+    assert set(fmu) >= {"finger", "finger_library_numerics", "finger_symbolic_fixed", "empty"}
+    for name in ("finger", "finger_library_numerics", "finger_symbolic_fixed", "empty"):
+        for form in ("do_step", "with_io"):
+            assert "error" not in fmu[name][form], fmu[name][form]
+            assert fmu[name][form]["steps"] == 20 and fmu[name][form]["real_time_factor"] > 0
+    assert fmu["finger"]["with_io"]["outputs_read"] == 15 and fmu["empty"]["with_io"]["outputs_read"] == 15
+    assert fmu["finger"]["params"]["simulation.step_control"] == "adaptive"
+    assert fmu["finger_library_numerics"]["params"]["simulation.step_control"] == "fixed"

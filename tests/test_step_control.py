@@ -80,7 +80,7 @@ def test_jacobian_reuse_saves_jacobians_and_keeps_the_results():
     # integration error (measured 4e-8 deg)
     assert np.abs(runs[True][0] - runs[False][0]).max() < 1e-6
     assert runs[False][1] >= 600  # a new Jacobian at every 1 ms chunk ...
-    assert runs[True][1] < 0.6 * runs[False][1]  # ... against 313 with reuse
+    assert runs[True][1] < 0.6 * runs[False][1]  # ... against 305 with reuse
 
 
 def test_fmu_numerics_cost_per_communication_step_and_accuracy():
@@ -94,12 +94,12 @@ def test_fmu_numerics_cost_per_communication_step_and_accuracy():
         cosim.do_step(cosim.time, 1e-3)
         n += 1
     it = cosim._stepper.solver.it
-    # measured 1.13 steps, 0.32 Jacobians and 3.05 Newton iterations per communication step
+    # measured 1.13 steps, 0.25 Jacobians and 3.57 Newton iterations per communication step
     assert cosim._stepper.steps / n < 1.25
     assert it.newtonJacobiCount / n < 0.4
     assert n == round(lib.t_stop / 1e-3)  # the stop rule fires on the library's sample
     end = np.degrees([cosim.outputs[f"theta_{j}"] for j in ef.JOINTS])
-    assert np.abs(end - angles_deg(lib)[-1]).max() < 1e-3  # measured 1.5e-5 deg
+    assert np.abs(end - angles_deg(lib)[-1]).max() < 1e-3  # measured 1e-5 deg
 
 
 # ----------------------------------------------------------------------------------------------

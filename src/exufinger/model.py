@@ -455,7 +455,7 @@ class Stepper:
         """Steps taken so far."""
         self._first_step = False
         self._h_last = 0.0
-        self._acc_previous: np.ndarray | None = None
+        self._acc_previous: tuple[float, float, float] | None = None
         self._da_max = 0.0
         history = model.history
         sd = mbs.systemData
