@@ -157,3 +157,23 @@ def test_a_skip_after_interval_checks_is_still_caught():
     assert monitor.check(np.array([lo + 0.05, 0.0, 0.0])) is None and monitor.passed_by_intervals
     where, text = monitor.check(np.array([lo - math.radians(8.0), 0.0, 0.0]))
     assert where.endswith("/MCP") and "skipped around" in text
+
+
+def test_fmu_numerics_follow_force_steps():
+    """Steps in the commanded tensions (force drive): adaptive steps are sized from the past, so the step
+    across a jump is taken at the current size; the trajectory still follows the library numerics."""
+
+    def run(params):
+        cosim = FingerCoSim(params, drive="force")
+        angles = []
+        for k in range(400):
+            t = k * 1e-3
+            cosim.set_input("force_FDS", 0.8 if t >= 0.1 else 0.2)
+            cosim.set_input("force_FDP", 0.6 if t >= 0.15 else 0.1)
+            cosim.do_step(t, 1e-3)
+            angles.append(np.degrees([cosim.outputs[f"theta_{j}"] for j in ef.JOINTS]))
+        return np.array(angles)
+
+    library, fmu = run(ef.default_params()), run(fmu_default_params())
+    assert library[-1, 1] - library[99, 1] > 5  # the steps flexed the finger
+    assert np.abs(fmu - library).max() < 0.05  # measured 0.023 deg
