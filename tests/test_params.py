@@ -88,3 +88,24 @@ def test_malformed_file_is_a_parameter_error(tmp_path):
         load_params(f)
     with pytest.raises(ParameterError, match="cannot read"):
         load_params(tmp_path / "missing.toml")
+
+
+def test_files_written_before_later_keys_existed_still_load(tmp_path):
+    """A parameter file (or an FMU's packed set) from before the step-control keys: those keys take the
+    values that reproduce the model as it was (ADDED_LATER); any other missing key is still an error."""
+    from exufinger.params import ADDED_LATER
+
+    data = to_dict(ef.default_params())
+    for key in ADDED_LATER:
+        section, name = key.split(".")
+        del data[section][name]
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(data))
+    p = load_params(old)
+    assert (p.simulation.step_control, p.simulation.step_tolerance, p.simulation.newton_tolerance) == \
+        ("fixed", 1e-6, 1e-8)
+    assert p == ef.default_params()  # the packaged defaults keep the old numerics
+    del data["simulation"]["spectral_radius"]
+    old.write_text(json.dumps(data))
+    with pytest.raises(ParameterError, match=r"simulation\.spectral_radius: missing"):
+        load_params(old)

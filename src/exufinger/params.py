@@ -240,6 +240,16 @@ def to_dict(params: Params) -> dict[str, Any]:
     return conv(params)
 
 
+ADDED_LATER: dict[str, Any] = {
+    "simulation.step_control": "fixed",
+    "simulation.step_tolerance": 1e-6,
+    "simulation.newton_tolerance": 1e-8,
+}
+"""Keys added after parameter files (and FMUs, which pack one) were first written, with the value that
+reproduces what the model did before the key existed. A file without such a key loads with this value;
+every other key must be present."""
+
+
 def _build(cls: type, data: Any, path: str) -> Any:
     if not isinstance(data, Mapping):
         raise ParameterError([f"{path or 'parameters'}: expected a table, got {data!r}"])
@@ -247,6 +257,8 @@ def _build(cls: type, data: Any, path: str) -> Any:
     unknown = sorted(set(data) - set(known))
     if unknown:
         raise ParameterError([f"{_join(path, k)}: unknown key (known: {', '.join(known)})" for k in unknown])
+    later = {k: ADDED_LATER[_join(path, k)] for k in known if k not in data and _join(path, k) in ADDED_LATER}
+    data = {**data, **later}
     missing = [k for k, f in known.items() if k not in data and f.default is dataclasses.MISSING
                and f.default_factory is dataclasses.MISSING]
     if missing:
