@@ -19,7 +19,8 @@ from pythonfmu.enums import Fmi2Status  # noqa: E402
 
 import exufinger  # noqa: E402
 from exufinger.cosim import FmuCore, default_experiment, fmu_variables  # noqa: E402
-from exufinger.fmu_tools import PARAMS_RESOURCE, complete_fmi2_description, load_resource_params  # noqa: E402
+from exufinger.fmu_tools import (PARAMS_RESOURCE, complete_fmi2_description, load_resource_params,  # noqa: E402
+                                  packed_variable_problems)
 
 TYPES = {"Real": Real, "Boolean": Boolean, "String": String}
 FALLBACK = {"Real": math.nan, "Boolean": False, "String": ""}
@@ -49,6 +50,10 @@ class ExufingerFingerFMI2(Fmi2Slave):
                 var.name, causality=Fmi2Causality[var.causality], variability=Fmi2Variability[var.variability],
                 description=var.description, getter=partial(self._get, var.name, FALLBACK[var.type]),
                 setter=setter))
+        # an FMU packed by an exufinger with other variables: its value references would read other variables
+        problems = packed_variable_problems(self.resources, {vr: v.name for vr, v in self.vars.items()})
+        if problems:
+            self.core.error = problems[0]
 
     def _log(self, message, status):
         # pythonfmu passes the message to the FMI 2 logger as its printf format: escape %

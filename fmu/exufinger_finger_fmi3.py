@@ -19,7 +19,7 @@ from pythonfmu3 import (Boolean, DefaultExperiment, Fmi3Causality, Fmi3Slave, Fm
 
 import exufinger  # noqa: E402
 from exufinger.cosim import UNITS, FmuCore, default_experiment, fmu_variables  # noqa: E402
-from exufinger.fmu_tools import PARAMS_RESOURCE, load_resource_params  # noqa: E402
+from exufinger.fmu_tools import PARAMS_RESOURCE, load_resource_params, packed_variable_problems  # noqa: E402
 
 TYPES = {"Real": Float64, "Boolean": Boolean, "String": String}
 FALLBACK = {"Real": math.nan, "Boolean": False, "String": ""}
@@ -57,6 +57,10 @@ class ExufingerFingerFMI3(Fmi3Slave):
                 var.name, causality=Fmi3Causality[var.causality], variability=Fmi3Variability[var.variability],
                 description=var.description, getter=partial(self._get, var.name, FALLBACK[var.type]),
                 setter=setter, **extra))
+        # an FMU packed by an exufinger with other variables: its value references would read other variables
+        problems = packed_variable_problems(self.resources, {vr: v.name for vr, v in self.vars.items()})
+        if problems:
+            self.core.error = problems[0]
 
     def _get(self, name, fallback):
         try:

@@ -133,3 +133,90 @@ def test_a_communication_step_too_large_for_the_model_is_an_error(slave):
     slave.init()
     assert slave.step(0.0, 1e-3) == OK
 
+
+
+# ----------------------------------------------------------------------------------------------
+# FMUs packed by another exufinger
+
+def repack(src, dst, edit_description=None, edit_params=None):
+    """A copy of the FMU ``src`` at ``dst`` with its model description and packed parameter file edited
+    (each ``edit`` takes and returns the text)."""
+    import zipfile
+
+    from exufinger.fmu_tools import PARAMS_RESOURCE
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml" and edit_description:
+                data = edit_description(data.decode()).encode()
+            if item.filename == f"resources/{PARAMS_RESOURCE}" and edit_params:
+                data = edit_params(data.decode()).encode()
+            zout.writestr(item, data)
+    return dst
+
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_an_fmu_whose_variables_differ_refuses_to_step(fmus, tmp_path, fmi):
+    other = repack(fmus[fmi], tmp_path / "other.fmu",
+                   edit_description=lambda xml: xml.replace('name="passive.MCP.scale"', 'name="passive.MCP.gain"'))
+    s = Slave(other, log=True, initialize=False)
+    s.init()
+    (message,) = errors(s.messages())
+    assert "built by exufinger with other variables" in message and "passive.MCP.gain" in message
+    assert s.step(0.0, 1e-3) == FAILED_STEP[fmi]
+    assert "rebuild it" in errors(s.messages())[0]
+    s.close()
+
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_an_fmu_built_before_the_step_control_keys_runs_as_it_did(fmus, tmp_path, fmi):
+    """An FMU packed before simulation.step_control, step_tolerance and newton_tolerance existed: its
+    description lacks them (they are the last value references) and its parameter file too. It keeps its
+    value references and runs with fixed steps and Newton tolerance 1e-8, as it was built."""
+    import numpy as np
+
+    import exufinger as ef
+    from exufinger.params import ADDED_LATER
+
+    def drop_variables(xml):
+        from xml.etree import ElementTree
+
+        root = ElementTree.fromstring(xml)
+        variables = root.find("ModelVariables")
+        for v in [v for v in variables if v.get("name") in ADDED_LATER]:
+            variables.remove(v)  # the last ones: the FMI 2 ModelStructure indices stay right
+        return ElementTree.tostring(root, encoding="unicode")
+
+    def drop_keys(toml):
+        return "\n".join(line for line in toml.splitlines()
+                         if not any(line.startswith(k.split(".")[1] + " ") for k in ADDED_LATER))
+
+    old = repack(fmus[fmi], tmp_path / "old.fmu", drop_variables, drop_keys)
+    s = Slave(old, log=True)
+    assert not set(ADDED_LATER) & set(s.vars)
+    rows = s.advance(100)
+    assert not errors(s.messages())
+    s.close()
+    packed = ef.with_overrides(ef.default_params(), {"simulation.user_functions": "symbolic"})  # as packed, old keys
+    assert load_params_from_fmu(old).simulation == packed.simulation
+    model = ef.build_model(packed)
+    stepper = ef.Stepper(model)
+    for k in range(1, 101):
+        stepper.advance(k * 1e-3)
+    stepper.finalize()
+    assert np.abs(np.degrees(rows[-1, :3] - model.joint_state()[0])).max() < 1e-9
+
+
+def load_params_from_fmu(path):
+    import tempfile
+    import zipfile
+    from pathlib import Path
+
+    from exufinger.fmu_tools import PARAMS_RESOURCE
+    from exufinger.params import load_params
+
+    with zipfile.ZipFile(path) as z, tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / "p.toml"
+        f.write_text(z.read(f"resources/{PARAMS_RESOURCE}").decode())
+        return load_params(f)

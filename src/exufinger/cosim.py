@@ -35,7 +35,7 @@ import exudyn as exu
 import numpy as np
 
 from .model import Stepper, build_model
-from .params import JOINTS, TENDONS, Params, default_params, with_overrides
+from .params import ADDED_LATER, JOINTS, TENDONS, Params, default_params, with_overrides
 from .simulate import Sampler
 
 DRIVES = ("length", "force")
@@ -176,19 +176,24 @@ def _fmi_type(value: Any) -> str:
 
 
 def fmu_variables(params: Params | None = None) -> list[Variable]:
-    """Every FMU variable, parameters first, then inputs and outputs (the value-reference order)."""
+    """Every FMU variable in value-reference order: parameters, inputs, outputs, then the parameters of
+    keys added later (:data:`exufinger.params.ADDED_LATER`), so that an FMU built before they existed
+    keeps its value references with a newer exufinger."""
     params = params if params is not None else default_params()
-    out = []
-    for key, (variability, description) in PARAMETERS.items():
+
+    def parameter(key: str, variability: str, description: str) -> Variable:
         value, unit = _parameter_value_and_unit(params, key)
         kind = _fmi_type(value)
-        out.append(Variable(key, kind, "parameter", variability, unit if kind == "Real" else "", description))
+        return Variable(key, kind, "parameter", variability, unit if kind == "Real" else "", description)
+
+    out = [parameter(key, *spec) for key, spec in PARAMETERS.items() if key not in ADDED_LATER]
     for name, (kind, _, description) in FMU_PARAMETERS.items():
         out.append(Variable(name, kind, "parameter", "fixed", "", description))
     for name, (unit, description) in INPUTS.items():
         out.append(Variable(name, "Real", "input", "continuous", unit, description))
     for name, (kind, unit, description) in OUTPUTS.items():
         out.append(Variable(name, kind, "output", "continuous" if kind == "Real" else "discrete", unit, description))
+    out += [parameter(key, *spec) for key, spec in PARAMETERS.items() if key in ADDED_LATER]
     return out
 
 
@@ -520,6 +525,8 @@ class FmuCore:
 
     def exit_initialization_mode(self) -> None:
         self.initialized = True
+        if self.error is not None:
+            raise FmuError(self.error)
         try:
             self.cosim
         except Exception as exc:

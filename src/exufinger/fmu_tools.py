@@ -45,6 +45,35 @@ def load_resource_params(path: Path) -> Params:
     return load_params(path) if path.is_file() else fmu_default_params()
 
 
+def packed_variable_problems(resources: str | Path, registered: dict[int, str]) -> list[str]:
+    """Problems of an unzipped FMU whose model description (beside its ``resources`` folder) does not
+    give its variables the value references the running slave registered (``registered``: value reference
+    -> name): an FMU built by an exufinger whose variables were in another order. The description may
+    lack variables registered after its own (an FMU built before they were appended). Empty when there is
+    no description (while the FMU is built)."""
+    from xml.etree import ElementTree
+
+    md = Path(resources).parent / "modelDescription.xml"
+    if not md.is_file():
+        return []
+    variables = ElementTree.parse(md).getroot().find("ModelVariables")
+    packed = sorted((int(v.get("valueReference")), v.get("name")) for v in variables
+                    if v.get("valueReference") is not None)
+    wrong = [f"{name} (value reference {vr}; this exufinger has {registered.get(vr)!r} there)"
+             for vr, name in packed if registered.get(vr) != name]
+    if not wrong:
+        return []
+    return [f"the FMU was built by exufinger with other variables than this exufinger "
+            f"{_version()} has: {', '.join(wrong[:3])}{' ...' if len(wrong) > 3 else ''}; rebuild it with "
+            f"`exufinger fmu build`"]
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
 def build_script_fmu(script: str | Path, out: str | Path, fmi: int = 2, project_files: Iterable[Path] = (),
                      **options: Any) -> Path:
     """Pack the pythonfmu (``fmi`` = 2) or pythonfmu3 (3) slave ``script`` into an FMU. ``out`` is the
