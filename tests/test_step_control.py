@@ -177,3 +177,20 @@ def test_fmu_numerics_follow_force_steps():
     library, fmu = run(ef.default_params()), run(fmu_default_params())
     assert library[-1, 1] - library[99, 1] > 5  # the steps flexed the finger
     assert np.abs(fmu - library).max() < 0.05  # measured 0.023 deg
+
+
+def test_fmu_numerics_with_irregular_communication_steps():
+    """Communication steps of 0.3 to 3 ms in a random order: the adaptive steps follow each one (a new
+    step size means a new Jacobian) and the run stays on the library's trajectory."""
+    lib = ef.simulate("fig6-passive")
+    cosim = FingerCoSim(fmu_default_params())
+    rng = np.random.default_rng(3)
+    devs = []
+    while cosim.time < 0.5:
+        cosim.do_step(cosim.time, float(rng.uniform(3e-4, 3e-3)))
+        theta = np.degrees([cosim.outputs[f"theta_{j}"] for j in ef.JOINTS])
+        devs.append(max(abs(theta[i] - lib.at(f"theta_{j}_deg", cosim.time)) for i, j in enumerate(ef.JOINTS)))
+    assert len(devs) > 250
+    # measured 5e-4 deg after the first 20 steps, the same as with the library's numerics (lib.at
+    # interpolates the 1 ms samples linearly)
+    assert max(devs[20:]) < 0.005
