@@ -5,7 +5,6 @@ the FMI 2 slave. The FMU runs in the host's Python, which must have exufinger in
 """
 
 import ctypes
-import math
 from functools import partial
 from pathlib import Path
 
@@ -19,19 +18,17 @@ from pythonfmu3 import (Boolean, DefaultExperiment, Fmi3Causality, Fmi3Slave, Fm
 
 import exufinger  # noqa: E402
 from exufinger.cosim import UNITS, FmuCore, default_experiment, fmu_variables  # noqa: E402
-from exufinger.fmu_tools import PARAMS_RESOURCE, load_resource_params, packed_variable_problems  # noqa: E402
+from exufinger.fmu.core_calls import FALLBACK, CoreCalls  # noqa: E402
+from exufinger.fmu_tools import PARAMS_RESOURCE, load_resource_params  # noqa: E402
 
 TYPES = {"Real": Float64, "Boolean": Boolean, "String": String}
-FALLBACK = {"Real": math.nan, "Boolean": False, "String": ""}
-"""Value returned by a getter that failed (after logging the error)."""
 
-# Every method pythonfmu3 calls catches its exceptions: pythonfmu3 turns an uncaught one into fmi3Fatal
-# and drops the Python object, after which the next call on the instance can crash the host. A setter,
-# getter or mode change can only return fmi3OK (a refused value is logged with status error); doStep
-# returns the status of its Fmi3StepResult.
+# The calls forwarded to the core catch every exception (exufinger.fmu.core_calls); doStep returns the
+# status of its Fmi3StepResult.
 
 
-class ExufingerFingerFMI3(Fmi3Slave):
+class ExufingerFingerFMI3(CoreCalls, Fmi3Slave):
+    ERROR, WARNING = Fmi3Status.error, Fmi3Status.warning
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -57,33 +54,7 @@ class ExufingerFingerFMI3(Fmi3Slave):
                 var.name, causality=Fmi3Causality[var.causality], variability=Fmi3Variability[var.variability],
                 description=var.description, getter=partial(self._get, var.name, FALLBACK[var.type]),
                 setter=setter, **extra))
-        # an FMU packed by an exufinger with other variables: its value references would read other variables
-        problems = packed_variable_problems(self.resources, {vr: v.name for vr, v in self.vars.items()})
-        if problems:
-            self.core.error = problems[0]
-
-    def _get(self, name, fallback):
-        try:
-            return self.core.get(name)
-        except Exception as exc:
-            self.log(f"{name} could not be read: {exc}", Fmi3Status.error)
-            return fallback
-
-    def _set(self, name, value):
-        # refused values are reported (status error) and ignored, not fatal (see above)
-        try:
-            warning = self.core.set(name, value)
-        except Exception as exc:
-            self.log(str(exc), Fmi3Status.error)
-            return
-        if warning:
-            self.log(warning, Fmi3Status.warning)
-
-    def exit_initialization_mode(self):
-        try:
-            self.core.exit_initialization_mode()
-        except Exception as exc:  # the error state: every doStep is refused
-            self.log(str(exc), Fmi3Status.error)
+        self._check_packed_variables(self.resources)
 
     def do_step(self, current_time, step_size):
         # fmi3Error for every step that did not complete: refused (bad inputs or communication point; then
@@ -92,18 +63,5 @@ class ExufingerFingerFMI3(Fmi3Slave):
             self.core.do_step(current_time, step_size)
             return Fmi3StepResult(terminateSimulation=self.core.stop_requested)
         except Exception as exc:
-            self.log(str(exc), Fmi3Status.error)
+            self._log(exc, self.ERROR)
             return Fmi3StepResult(status=Fmi3Status.error)
-
-    def _get_fmu_state(self):
-        try:
-            return self.core.get_state()
-        except Exception as exc:
-            self.log(f"the FMU state could not be saved: {exc}", Fmi3Status.error)
-            return None
-
-    def _set_fmu_state(self, state):
-        try:
-            self.core.set_state(state)
-        except Exception as exc:
-            self.log(str(exc), Fmi3Status.error)
