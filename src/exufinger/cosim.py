@@ -252,10 +252,7 @@ class FingerCoSim:
     @property
     def stop_reached(self) -> bool:
         """True once the watched joint (``simulation.stop_joint``) reached ``simulation.stop_angle_deg``."""
-        sim = self.params.simulation
-        watched = sim.watched_joints()
-        limit = math.radians(sim.stop_angle_deg)
-        return any(self._state[0][JOINTS.index(j)] >= limit for j in watched)
+        return self.params.simulation.stop_reached(self._state[0])
 
     def check_step(self, t: float, dt: float) -> None:
         """Raise ValueError if :meth:`do_step` would refuse ``(t, dt)`` (it then changes nothing)."""
@@ -288,11 +285,8 @@ class FingerCoSim:
                 drive.force[tn] = max(0.0, self.inputs[f"force_{tn}"])
         if self._previous is None:
             # the solver's initial accelerations were computed without the inputs of t = 0: redo them
-            # (this copies the Initial configuration, which at t = 0 is the current one)
-            if self.model.symbolic_drive is not None:
-                self.model.symbolic_drive.sync(drive)
-            self._stepper.solver.InitializeSolverInitialConditions(self.model.mbs, self._stepper.settings)
-            self._stepper.forget_jacobian()
+            # (at t = 0 the Initial configuration is the current one)
+            self._stepper.recompute_accelerations()
         self._stepper.advance(t_now + dt)
         for tn in TENDONS:
             self._ramp[tn] += self.speed[tn] * dt
@@ -312,18 +306,9 @@ class FingerCoSim:
         return self._outputs
 
     def _compute_outputs(self) -> dict[str, float | bool]:
+        # the outputs are signals of the same name; the Boolean ones are recorded as 1.0 / 0.0
         row = self._sampler.signals(self.time, self._state)
-        out: dict[str, float | bool] = {}
-        for j in JOINTS:
-            out[f"theta_{j}"], out[f"omega_{j}"] = row[f"theta_{j}"], row[f"omega_{j}"]
-        for tn in TENDONS:
-            out[f"tension_{tn}"], out[f"excursion_{tn}"] = row[f"tension_{tn}"], row[f"excursion_{tn}"]
-        out["tip_x"], out["tip_y"] = row["tip_x"], row["tip_y"]
-        for j in JOINTS:
-            out[f"torque_passive_{j}"] = row[f"torque_passive_{j}"]
-        for tn in TENDONS:
-            out[f"slack_{tn}"] = row[f"slack_{tn}"] == 1.0
-        return out
+        return {name: row[name] == 1.0 if kind == "Boolean" else row[name] for name, (kind, _, _) in OUTPUTS.items()}
 
     # -- state ---------------------------------------------------------------------------------
     def get_state(self) -> dict[str, Any]:
@@ -364,8 +349,6 @@ class FingerCoSim:
         history.times = list(state["history"]["times"])
         history.values = [tuple(float(x) for x in v) for v in state["history"]["values"]]
         history.current_delayed = tuple(float(x) for x in state["history"]["current_delayed"])
-        if self.model.symbolic_passive is not None:  # the symbolic copy of current_delayed
-            self.model.symbolic_passive.set_delayed(history.current_delayed)
         drive = self.model.drive
         drive.s0, drive.v = dict(state["drive"]["s0"]), dict(state["drive"]["v"])
         drive.t0, drive.force = state["drive"]["t0"], dict(state["drive"]["force"])
@@ -523,15 +506,19 @@ class FmuCore:
         elif name == "stop_at_angle" and not isinstance(value, bool):
             raise ValueError(f"stop_at_angle = {value!r}: expected true or false")
 
+    def _built_cosim(self) -> FingerCoSim:
+        """:attr:`cosim`, or the error state (FmuError) if the model cannot be built."""
+        try:
+            return self.cosim
+        except Exception as exc:
+            self.error = f"the model could not be built from the parameters: {exc}"
+            raise FmuError(self.error) from exc
+
     def exit_initialization_mode(self) -> None:
         self.initialized = True
         if self.error is not None:
             raise FmuError(self.error)
-        try:
-            self.cosim
-        except Exception as exc:
-            self.error = f"the model could not be built from the parameters: {exc}"
-            raise FmuError(self.error) from exc
+        self._built_cosim()
 
     def do_step(self, t: float, dt: float) -> None:
         if self.error is not None:
@@ -539,11 +526,7 @@ class FmuCore:
                            f"restore a saved state")
         if self.refused_inputs:
             raise ValueError("doStep refused: " + "; ".join(self.refused_inputs.values()))
-        try:
-            cosim = self.cosim
-        except Exception as exc:
-            self.error = f"the model could not be built from the parameters: {exc}"
-            raise FmuError(self.error) from exc
+        cosim = self._built_cosim()
         cosim.check_step(t, dt)  # a refused step changes nothing
         try:
             cosim.do_step(t, dt)

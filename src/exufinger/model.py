@@ -460,9 +460,9 @@ class Stepper:
         history = model.history
         sd = mbs.systemData
         start = exu.ConfigurationType.StartOfStep
-        rotation = [mbs.GetNodeODE2Index(model.nodes[s]) + 2 for s in SEGMENTS[1:]]
+        rotation = model.rotation_indices()
         self._rotation = rotation
-        ref = [model.reference_phi[s] for s in SEGMENTS[1:]]
+        ref = model._reference
         symbolic = model.symbolic_passive
         passive = model.params.passive.enabled
         adaptive = self.adaptive
@@ -493,8 +493,7 @@ class Stepper:
             return True
 
         mbs.SetPreStepUserFunction(pre_step)
-        if model.symbolic_drive is not None:
-            model.symbolic_drive.sync(model.drive)
+        self._sync_symbolic()
         self.solver = exu.MainSolverImplicitSecondOrder()
         try:
             self.solver.InitializeSolver(mbs, s)
@@ -514,8 +513,21 @@ class Stepper:
                 self._da_max = da
         self._acc_previous = acc
 
-    def forget_jacobian(self) -> None:
-        """Compute a new Newton Jacobian in the next chunk (after the solver state was changed from outside)."""
+    def _sync_symbolic(self) -> None:
+        """Copy the drive and the delayed angles into their symbolic mirrors (symbolic user functions)."""
+        model = self.model
+        if model.symbolic_drive is not None:
+            model.symbolic_drive.sync(model.drive)
+        if model.symbolic_passive is not None:
+            model.symbolic_passive.set_delayed(model.history.current_delayed)
+
+    def recompute_accelerations(self) -> None:
+        """Recompute the accelerations from the current state and drive (at t = 0, once the inputs of
+        t = 0 are known; the solver's initialisation computed them without). Copies the Initial
+        configuration to the Current one, so only valid while they are the same. The next chunk computes
+        a new Newton Jacobian."""
+        self._sync_symbolic()
+        self.solver.InitializeSolverInitialConditions(self.model.mbs, self.settings)
         self.keep_jacobian = False
         self._acc_previous = None
 
@@ -535,9 +547,8 @@ class Stepper:
         it.currentStepSize = it.maxStepSize = it.initialStepSize = h
         if abs(h - self._h_last) > 1e-9 * h:
             self.keep_jacobian = False  # the Jacobian depends on the step size (not on its last bits)
-        symbolic_drive = self.model.symbolic_drive
-        if symbolic_drive is not None:
-            symbolic_drive.sync(self.model.drive)
+        if self.model.symbolic_drive is not None:  # the delayed angles are set by the pre-step function
+            self.model.symbolic_drive.sync(self.model.drive)
         iterations = it.newtonStepsCount
         self._first_step = True
         self._da_max = 0.0

@@ -206,6 +206,11 @@ class Simulation:
         """The joints the stop angle watches."""
         return JOINTS if self.stop_joint == "any" else (self.stop_joint,)
 
+    def stop_reached(self, theta) -> bool:
+        """True if the joint angles ``theta`` (MCP, PIP, DIP) [rad] reach the stop angle at a watched joint."""
+        limit = math.radians(self.stop_angle_deg)
+        return any(theta[JOINTS.index(j)] >= limit for j in self.watched_joints())
+
 
 @dataclass(frozen=True)
 class Params:

@@ -164,8 +164,6 @@ def run_model(model: FingerModel, scenario: str = "custom") -> Result:
     stepper = Stepper(model)
     rec = Recorder(model)
     n_out = int(math.floor(sim.t_end / sim.output_interval + 1e-9))
-    watched = sim.watched_joints()
-    stop_rad = math.radians(sim.stop_angle_deg)
     reason = "t_end"
     try:
         rec.sample(0.0)
@@ -173,7 +171,7 @@ def run_model(model: FingerModel, scenario: str = "custom") -> Result:
             t = k * sim.output_interval
             stepper.advance(t)
             row = rec.sample(stepper.t)
-            if any(row[f"theta_{j}"] >= stop_rad for j in watched):
+            if sim.stop_reached([row[f"theta_{j}"] for j in JOINTS]):
                 reason = "stop_angle"
                 break
         # one slack rope in a run cut short is a result (FDS stays slack for a while in Fig. 6); no rope
