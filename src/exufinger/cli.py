@@ -226,10 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)
-    except ParameterError as exc:
-        print(f"exufinger: error: {_one_line(exc)}", file=sys.stderr)
-        return EXIT_INPUT
-    except scenarios.UnknownScenario as exc:
+    except (ParameterError, scenarios.UnknownScenario) as exc:
         print(f"exufinger: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_INPUT
     except CliError as exc:
