@@ -31,14 +31,17 @@ HERE = Path(__file__).resolve().parent
 
 FINGER_VARIANTS: dict[str, dict[str, Any] | None] = {
     "finger": None,
+    "finger_reeving": {"simulation.rope_model": "reeving"},
     "finger_library_numerics": {"simulation.user_functions": "python", "simulation.step_control": "fixed",
-                                "simulation.newton_tolerance": 1e-8},
-    "finger_symbolic_fixed": {"simulation.step_control": "fixed", "simulation.newton_tolerance": 1e-8},
+                                "simulation.newton_tolerance": 1e-8, "simulation.rope_model": "reeving"},
+    "finger_symbolic_fixed": {"simulation.step_control": "fixed", "simulation.newton_tolerance": 1e-8,
+                              "simulation.rope_model": "reeving"},
 }
 """Finger FMUs timed, as overrides of exufinger.cosim.fmu_default_params: ``finger`` is the FMU as
-``exufinger fmu build`` makes it (symbolic user functions, adaptive steps, Newton tolerance 1e-5);
-``finger_library_numerics`` has the library's numerics (Python user functions, fixed 0.1 ms steps,
-Newton tolerance 1e-8, the FMU default before adaptive steps); ``finger_symbolic_fixed`` only the symbolic
+``exufinger fmu build`` makes it (symbolic user functions, adaptive steps, Newton tolerance 1e-5,
+moment-arm ropes); ``finger_reeving`` the same with Exudyn's reeving systems (the FMU default before the
+moment-arm ropes); ``finger_library_numerics`` has the library's numerics (Python user functions, fixed
+0.1 ms steps, Newton tolerance 1e-8, reeving systems); ``finger_symbolic_fixed`` only the symbolic
 user functions."""
 
 INPUTS = ("shortening_FDS", "shortening_FDP")
@@ -129,7 +132,8 @@ def fmu_cost(step: float = 1e-3, stop: float = 0.5, repeat: int = 3, accuracy: b
             fmus[name] = build_fmu(tmp / f"{name}.fmu", fmi=2, params=params)
             out[name] = {"params": {k: getattr(params.simulation, k.split(".")[1]) for k in
                                     ("simulation.user_functions", "simulation.step_control", "simulation.step",
-                                     "simulation.step_tolerance", "simulation.newton_tolerance")}}
+                                     "simulation.step_tolerance", "simulation.newton_tolerance",
+                                     "simulation.rope_model")}}
         out["empty"] = {}
         for name, path in fmus.items():
             for form, io in (("do_step", False), ("with_io", True)):

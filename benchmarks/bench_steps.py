@@ -1,11 +1,14 @@
 """Cost per integration step of the full model on the Fig. 6 scenario, against the engine's floor.
 
-Three variants step the same interval [0, t_stop of Fig. 6] with :class:`exufinger.Stepper` in chunks of
+The variants step the same interval [0, t_stop of Fig. 6] with :class:`exufinger.Stepper` in chunks of
 ``simulation.output_interval``, as :func:`exufinger.simulate.run_model` does (recording excluded: it is
 the same for all):
 
 - ``python``: the defaults, eq. (1) and the drive as Python user functions (the readable reference);
 - ``symbolic``: ``simulation.user_functions = "symbolic"`` (exufinger.symbolic_passive);
+- ``symbolic_moment_arm``: symbolic and ``simulation.rope_model = "moment_arm"`` (exufinger.ropes): the
+  same model with the ropes' Exudyn element replaced, the FMU's choice; below the floor, which keeps the
+  reeving systems;
 - ``floor``: the same chain, ropes and drive with no Python user function at all: passive torques off,
   the drive's symbolic offset, and Exudyn's built-in linear torsional spring-dampers at each joint (K of
   Table 2 at the initial angle, B of Table 2, no torque in the initial posture).
@@ -23,7 +26,7 @@ from exudyn.itemInterface import ObjectConnectorTorsionalSpringDamper, VObjectCo
 import exufinger as ef
 from exufinger.passive import horner
 
-VARIANTS = ("python", "symbolic", "floor")
+VARIANTS = ("python", "symbolic", "symbolic_moment_arm", "floor")
 
 
 def variant_params(variant: str, base: ef.Params) -> ef.Params:
@@ -31,6 +34,8 @@ def variant_params(variant: str, base: ef.Params) -> ef.Params:
         return ef.with_overrides(base, {"simulation.user_functions": "python"})
     if variant == "symbolic":
         return ef.with_overrides(base, {"simulation.user_functions": "symbolic"})
+    if variant == "symbolic_moment_arm":
+        return ef.with_overrides(base, {"simulation.user_functions": "symbolic", "simulation.rope_model": "moment_arm"})
     return ef.with_overrides(base, {"simulation.user_functions": "symbolic", "passive.enabled": False})
 
 
@@ -71,7 +76,7 @@ def step_once(variant: str, base: ef.Params, t_span: float) -> dict[str, Any]:
 
 
 def step_cost(repeat: int = 5, t_span: float | None = None) -> dict[str, Any]:
-    """The three variants, each ``repeat`` times (interleaved, so that machine load hits all alike);
+    """The variants, each ``repeat`` times (interleaved, so that machine load hits all alike);
     per variant the run with the least wall time is reported."""
     base = ef.scenario_params("fig6-passive")
     if t_span is None:
@@ -89,6 +94,7 @@ def step_cost(repeat: int = 5, t_span: float | None = None) -> dict[str, Any]:
         "scenario": "fig6-passive", "t_span_s": t_span, "repeat": repeat, "variants": best,
         "ratio_symbolic_to_floor": best["symbolic"]["us_per_step"] / floor,
         "ratio_python_to_floor": best["python"]["us_per_step"] / floor,
+        "ratio_symbolic_moment_arm_to_floor": best["symbolic_moment_arm"]["us_per_step"] / floor,
         "speedup_symbolic_over_python": best["python"]["us_per_step"] / best["symbolic"]["us_per_step"],
         # the ratio of the fastest runs is the figure; the ratio of medians shows how load distorted it
         "ratio_symbolic_to_floor_of_medians": median["symbolic"] / median["floor"],
@@ -101,7 +107,7 @@ SIMULATE_VARIANTS = {
     "fmu_numerics": None,
 }
 """Variants of :func:`simulate_wall`: the library defaults, symbolic user functions, and the FMU's numerics
-(exufinger.cosim.FMU_NUMERICS: symbolic, adaptive steps, Newton tolerance 1e-5)."""
+(exufinger.cosim.FMU_NUMERICS: symbolic, adaptive steps, Newton tolerance 1e-5, moment-arm ropes)."""
 
 
 def simulate_wall(repeat: int = 3) -> dict[str, Any]:

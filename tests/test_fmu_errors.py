@@ -171,9 +171,10 @@ def test_an_fmu_whose_variables_differ_refuses_to_step(fmus, tmp_path, fmi):
 
 @pytest.mark.parametrize("fmi", VERSIONS)
 def test_an_fmu_built_before_the_step_control_keys_runs_as_it_did(fmus, tmp_path, fmi):
-    """An FMU packed before simulation.step_control, step_tolerance and newton_tolerance existed: its
-    description lacks them (they are the last value references) and its parameter file too. It keeps its
-    value references and runs with fixed steps and Newton tolerance 1e-8, as it was built."""
+    """An FMU packed before simulation.step_control, step_tolerance, newton_tolerance and rope_model
+    existed: its description lacks them (they are the last value references) and its parameter file too.
+    It keeps its value references and runs with fixed steps, Newton tolerance 1e-8 and the reeving ropes,
+    as it was built."""
     import numpy as np
 
     import exufinger as ef

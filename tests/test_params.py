@@ -102,8 +102,8 @@ def test_files_written_before_later_keys_existed_still_load(tmp_path):
     old = tmp_path / "old.json"
     old.write_text(json.dumps(data))
     p = load_params(old)
-    assert (p.simulation.step_control, p.simulation.step_tolerance, p.simulation.newton_tolerance) == \
-        ("fixed", 1e-6, 1e-8)
+    assert (p.simulation.step_control, p.simulation.step_tolerance, p.simulation.newton_tolerance, p.simulation.rope_model) == \
+        ("fixed", 1e-6, 1e-8, "reeving")
     assert p == ef.default_params()  # the packaged defaults keep the old numerics
     del data["simulation"]["spectral_radius"]
     old.write_text(json.dumps(data))

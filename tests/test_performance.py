@@ -247,10 +247,11 @@ def test_benchmark_suite_quick_run_writes_its_json(tmp_path):
     res = json.loads(out.read_text())
     assert res["schema"] == "exufinger-benchmarks/1" and res["quick"] is True
     variants = res["step_cost"]["variants"]
-    assert set(variants) == {"python", "symbolic", "floor"}
+    assert set(variants) == {"python", "symbolic", "symbolic_moment_arm", "floor"}
     assert all(v["us_per_step"] > 0 and v["newton_iterations_per_step"] >= 1 for v in variants.values())
     # the same trajectory for python and symbolic, a different one for the linear-spring floor
     assert np.allclose(variants["python"]["final_deg"], variants["symbolic"]["final_deg"], rtol=0, atol=2e-3)
+    assert np.allclose(variants["symbolic"]["final_deg"], variants["symbolic_moment_arm"]["final_deg"], rtol=0, atol=2e-3)
     assert res["sweep"]["workers_1"]["backend"] == "serial" and res["sweep"]["workers_2"]["backend"] == "multiprocessing"
     assert res["sweep"]["speedup_2_workers"] > 0
 
@@ -262,11 +263,13 @@ def test_benchmark_fmu_section_quick_run(tmp_path):
                            "--out", str(out)], capture_output=True, text=True, timeout=900, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     fmu = json.loads(out.read_text())["fmu"]
-    assert set(fmu) >= {"finger", "finger_library_numerics", "finger_symbolic_fixed", "empty"}
-    for name in ("finger", "finger_library_numerics", "finger_symbolic_fixed", "empty"):
+    assert set(fmu) >= {"finger", "finger_reeving", "finger_library_numerics", "finger_symbolic_fixed", "empty"}
+    for name in ("finger", "finger_reeving", "finger_library_numerics", "finger_symbolic_fixed", "empty"):
         for form in ("do_step", "with_io"):
             assert "error" not in fmu[name][form], fmu[name][form]
             assert fmu[name][form]["steps"] == 20 and fmu[name][form]["real_time_factor"] > 0
     assert fmu["finger"]["with_io"]["outputs_read"] == 15 and fmu["empty"]["with_io"]["outputs_read"] == 15
     assert fmu["finger"]["params"]["simulation.step_control"] == "adaptive"
+    assert fmu["finger"]["params"]["simulation.rope_model"] == "moment_arm"
+    assert fmu["finger_reeving"]["params"]["simulation.rope_model"] == "reeving"
     assert fmu["finger_library_numerics"]["params"]["simulation.step_control"] == "fixed"

@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 
 import exufinger as ef
 from exufinger import routing, scenarios
-from exufinger.cosim import FingerCoSim, fmu_default_params
+from exufinger.cosim import FMU_NUMERICS, FingerCoSim, fmu_default_params
+from exufinger.ropes import rope_model_problems
 
 ADAPTIVE = {"simulation.step_control": "adaptive"}
 
@@ -29,6 +30,20 @@ def test_adaptive_steps_follow_the_fixed_step_run(name):
     # measured: 0.019 deg for fig5-no-passive (rope take-up without passive damping), at most 0.0015 deg
     # for the others, at simulation.step_tolerance = 1e-6 rad
     assert np.abs(angles_deg(adaptive) - angles_deg(fixed)).max() < 0.05
+
+
+@pytest.mark.parametrize("name", scenarios.names())
+def test_fmu_numerics_follow_the_library_run(name, run_cache):
+    """All of exufinger.cosim.FMU_NUMERICS (symbolic, adaptive, Newton 1e-5, moment-arm ropes, or the
+    reeving ropes where pulleys are removed) against the library's numerics."""
+    numerics = dict(FMU_NUMERICS)
+    if rope_model_problems(ef.scenario_params(name, overrides=numerics)):
+        numerics["simulation.rope_model"] = "reeving"
+    library, fmu = run_cache(name), ef.simulate(name, overrides=numerics)
+    assert fmu.stop_reason == library.stop_reason
+    np.testing.assert_array_equal(fmu.time, library.time)
+    # measured: 0.018 deg for fig5-no-passive, at most 0.0034 deg for the others
+    assert np.abs(angles_deg(fmu) - angles_deg(library)).max() < 0.05
 
 
 def chunked_steps(params, n_chunks, dt=1e-3):

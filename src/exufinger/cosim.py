@@ -87,6 +87,10 @@ PARAMETERS: dict[str, tuple[str, str]] = {
     "simulation.step_tolerance": ("fixed", "adaptive steps: local error estimate of the phalanx rotations the "
                                            "step size aims at"),
     "simulation.newton_tolerance": ("fixed", "relative tolerance of each step's Newton iteration"),
+    "simulation.rope_model": ("fixed", "Exudyn element of the ropes: 'moment_arm' (the reeving system's force "
+                                       "law on the path length as the linear function of the joint angles that "
+                                       "the joint sheaves give; needs every pulley present) or 'reeving' (Exudyn's "
+                                       "reeving system over the guides and sheaves, needed with pulleys removed)"),
     "simulation.user_functions": ("fixed", "passive torques and drive as Python user functions ('python', the "
                                            "reference) or exudyn.symbolic ones ('symbolic', faster, same results)"),
     "simulation.stop_angle_deg": ("fixed", "flexion at which the FMU asks to end the simulation (if stop_at_angle)"),
@@ -101,9 +105,11 @@ FMU_NUMERICS: dict[str, Any] = {
     "simulation.user_functions": "symbolic",
     "simulation.step_control": "adaptive",
     "simulation.newton_tolerance": 1e-5,
+    "simulation.rope_model": "moment_arm",
 }
 """What an FMU built from the packaged defaults changes in them: the numerics that make it run faster
-than real time. The model is the same; docs/PERFORMANCE.md gives what this costs in accuracy."""
+than real time. The model is the same (the moment-arm ropes are the reeving system's force law on the
+same path length, see exufinger.ropes); docs/PERFORMANCE.md gives what this costs in accuracy."""
 
 
 def fmu_default_params() -> Params:

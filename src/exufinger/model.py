@@ -2,7 +2,8 @@
 
 :func:`build_model` turns a :class:`~exufinger.params.Params` into a :class:`FingerModel`: an Exudyn
 ``SystemContainer``/``mbs`` with the planar chain, the passive-torque connectors and one
-``ObjectConnectorReevingSystemSprings`` per tendon. :class:`Stepper` advances it chunk by chunk with
+``ObjectConnectorReevingSystemSprings`` per tendon (or, with ``simulation.rope_model = "moment_arm"``, one
+``ObjectGenericODE2`` for both ropes, see :mod:`exufinger.ropes`). :class:`Stepper` advances it chunk by chunk with
 one persistent implicit solver; the scenario runner and the FMU's co-simulation class both use it.
 """
 
@@ -43,7 +44,8 @@ from exudyn.itemInterface import (
 
 from . import passive as passive_torque
 from .params import JOINTS, SEGMENTS, TENDONS, Params, validate
-from .routing import PathElement, path_problems, segment_poses, tendon_path, to_world
+from .ropes import MomentArmRopes, rope_model_problems
+from .routing import PathElement, path_problems, reeving, segment_poses, tendon_path, to_world
 from .symbolic_passive import SymbolicDrive, SymbolicPassive
 
 ROPE_COORDINATE_MASS = 1e-3
@@ -89,6 +91,8 @@ class FingerModel:
     ``rope_constraints`` (length drive) and ``rope_loads`` (force drive) per tendon name. With
     ``simulation.user_functions = "symbolic"`` every joint's ``springs`` entry is the one ObjectGenericODE2
     that applies all passive torques, and ``symbolic_passive``/``symbolic_drive`` hold the recorded functions.
+    With ``simulation.rope_model = "moment_arm"`` every tendon's ``ropes`` entry is the one ObjectGenericODE2
+    that applies both rope forces, and ``moment_arm_ropes`` holds its force law.
     """
 
     params: Params
@@ -110,6 +114,7 @@ class FingerModel:
     history: "History"
     symbolic_passive: SymbolicPassive | None = None
     symbolic_drive: SymbolicDrive | None = None
+    moment_arm_ropes: MomentArmRopes | None = None
     _rotation_indices: tuple[int, int, int] | None = field(default=None, repr=False)
 
     @property
@@ -133,12 +138,22 @@ class FingerModel:
         # flexion is the proximal segment's rotation minus the distal one's (about +z)
         return np.array((-p0, p0 - p1, p1 - p2)), np.array((-v[i0], v[i0] - v[i1], v[i1] - v[i2]))
 
-    def rope_length(self, tendon: str) -> float:
-        """Current tendon path length [m]."""
+    def rope_length(self, tendon: str, state: tuple[np.ndarray, np.ndarray] | None = None) -> float:
+        """Current tendon path length [m]; ``state``: the :meth:`joint_state` if already at hand."""
+        if self.moment_arm_ropes is not None:
+            theta = (state if state is not None else self.joint_state())[0]
+            return float(self.moment_arm_ropes.length(tendon, theta))
         return float(self.mbs.GetObjectOutput(self.ropes[tendon], exu.OutputVariableType.Distance))
 
-    def rope_tension(self, tendon: str) -> float:
-        """Current rope force [N] (positive = tension; a slack rope shows at most -regularization_force)."""
+    def rope_tension(self, tendon: str, state: tuple[np.ndarray, np.ndarray] | None = None) -> float:
+        """Current rope force [N] (positive = tension; a slack rope shows at most -regularization_force);
+        ``state``: the :meth:`joint_state` if already at hand."""
+        if self.moment_arm_ropes is not None:
+            sd = self.mbs.systemData
+            i = self.mbs.GetNodeODE2Index(self.rope_nodes[tendon])
+            theta, omega = state if state is not None else self.joint_state()
+            return float(self.moment_arm_ropes.tension(tendon, theta, omega, sd.GetODE2Coordinates()[i],
+                                                       sd.GetODE2Coordinates_t()[i]))
         return float(self.mbs.GetObjectOutput(self.ropes[tendon], exu.OutputVariableType.ForceLocal))
 
     def rope_rest_length(self, tendon: str, t: float) -> float:
@@ -225,7 +240,7 @@ def _rigid_marker(mbs, body: int, local) -> int:
 def build_model(params: Params, drive: str = "length") -> FingerModel:
     """Build the Exudyn model for ``params``. ``drive``: 'length' (ropes shortened as prescribed by
     ``model.drive``) or 'force' (ropes pulled with ``model.drive.force`` [N])."""
-    problems = validate(params) + path_problems(params)
+    problems = validate(params) + path_problems(params) + rope_model_problems(params)
     if problems:
         from .params import ParameterError
 
@@ -270,11 +285,15 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
         joint_markers[j] = (m0, m1)
         joints[j] = mbs.AddObject(RevoluteJoint2D(markerNumbers=[m0, m1], visualization=VRevoluteJoint2D(show=False)))
 
+    symbolic = params.simulation.user_functions == "symbolic"
+    moment_arm = params.simulation.rope_model == "moment_arm"
+    # one-coordinate copies of the phalanx rotations, for the ObjectGenericODE2 force functions
+    rotation_nodes = _rotation_copies(mbs, nodes) if moment_arm or (symbolic and params.passive.enabled) else []
     sym_passive = None
     if params.passive.enabled:
-        if params.simulation.user_functions == "symbolic":
+        if symbolic:
             sym_passive = SymbolicPassive(params.passive, [reference_phi[s] for s in SEGMENTS[1:]], theta0)
-        springs = _add_passive_torques(mbs, params, joint_markers, history, nodes, sym_passive)
+        springs = _add_passive_torques(mbs, params, joint_markers, history, rotation_nodes, sym_passive)
 
     # tendons
     ground_node = mbs.AddNode(NodePointGround())
@@ -284,16 +303,10 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
     if drive == "length":
         # the paper's constant-speed shortening; a co-simulation master replaces it step by step
         model_drive.v = {t: params.tendon.get(t).speed for t in TENDONS}
-    sym_drive = SymbolicDrive() if params.simulation.user_functions == "symbolic" else None
+    sym_drive = SymbolicDrive() if symbolic else None
     for tname in TENDONS:
         path = tendon_path(params, tname)
         paths[tname] = path
-        markers, radii = [], []
-        axes = exu.Vector3DList()
-        for el in path:
-            markers.append(_rigid_marker(mbs, segment_body[el.segment], local(el.segment, el.position)))
-            radii.append(el.radius)
-            axes.Append([0.0, 0.0, el.axis_z])
         # the drive coordinate starts with the velocity its constraint prescribes (consistent initial state)
         v0 = model_drive.shortening_rate(tname, 0.0) if drive == "length" else 0.0
         rope_nodes[tname] = mbs.AddNode(NodeGenericODE2(referenceCoordinates=[0.0], initialCoordinates=[0.0],
@@ -318,6 +331,13 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
             rope_loads[tname] = mbs.AddLoad(LoadCoordinate(
                 markerNumber=coord, load=0.0,
                 loadUserFunction=lambda mbs_, t, load, tn=tname: model_drive.force[tn]))
+        if moment_arm:
+            continue
+        markers = [_rigid_marker(mbs, segment_body[el.segment], local(el.segment, el.position)) for el in path]
+        radii = [el.radius for el in path]
+        axes = exu.Vector3DList()
+        for el in path:
+            axes.Append([0.0, 0.0, el.axis_z])
         ropes[tname] = mbs.AddObject(ObjectConnectorReevingSystemSprings(
             markerNumbers=markers + [coord, ground_coord], hasCoordinateMarkers=True, coordinateFactors=[-1.0, 0.0],
             stiffnessPerLength=params.rope.axial_stiffness, dampingPerLength=params.rope.axial_damping,
@@ -325,9 +345,18 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
             sheavesAxes=axes, sheavesRadii=radii,
             visualization=VObjectConnectorReevingSystemSprings(show=True, ropeRadius=0.0004, color=ROPE_COLORS[tname])))
 
-    mbs.Assemble()
+    arm_ropes = None
     initial_length = {}
-    for tname in TENDONS:
+    if moment_arm:
+        # Exudyn's length rule as exufinger.routing computes it (tests/test_visual.py ties the two together)
+        initial_length = {t: reeving(params, t, theta0, paths[t]).length for t in TENDONS}
+        arm_ropes = MomentArmRopes(params, [reference_phi[s] for s in SEGMENTS[1:]], theta0, initial_length)
+        both = mbs.AddObject(ObjectGenericODE2(nodeNumbers=rotation_nodes + [rope_nodes[t] for t in TENDONS],
+                                               massMatrix=np.zeros((5, 5)), visualization=VObjectGenericODE2(show=False)))
+        arm_ropes.bind(mbs, both, symbolic)
+        ropes = {t: both for t in TENDONS}
+    mbs.Assemble()
+    for tname in TENDONS if not moment_arm else ():
         # after Assemble the current configuration is the initial one
         initial_length[tname] = float(mbs.GetObjectOutput(ropes[tname], exu.OutputVariableType.Distance))
         mbs.SetObjectParameter(ropes[tname], "referenceLength", initial_length[tname] + params.tendon.get(tname).slack)
@@ -336,15 +365,15 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
                        joints=joints, springs=springs, ropes=ropes, rope_nodes=rope_nodes,
                        rope_constraints=rope_constraints, rope_loads=rope_loads, paths=paths,
                        initial_path_length=initial_length, reference_phi=reference_phi, history=history,
-                       symbolic_passive=sym_passive, symbolic_drive=sym_drive)
+                       symbolic_passive=sym_passive, symbolic_drive=sym_drive, moment_arm_ropes=arm_ropes)
 
 
-def _add_passive_torques(mbs, params: Params, joint_markers, history: History, nodes,
+def _add_passive_torques(mbs, params: Params, joint_markers, history: History, rotation_nodes: list[int],
                          symbolic: SymbolicPassive | None = None) -> dict[str, int]:
     """One torsional connector per joint whose user function is eq. (1) (see exufinger.passive), or with
-    ``symbolic`` the symbolic variant of exufinger.symbolic_passive."""
+    ``symbolic`` the symbolic variant of exufinger.symbolic_passive on the ``rotation_nodes``."""
     if symbolic is not None:
-        return _add_symbolic_passive_torques(mbs, nodes, symbolic)
+        return _add_symbolic_passive_torques(mbs, rotation_nodes, symbolic)
     pas = params.passive
     springs: dict[str, int] = {}
     # the relative reading needs the proximal joint's angle; connectors are created MCP first and the
@@ -364,9 +393,9 @@ def _add_passive_torques(mbs, params: Params, joint_markers, history: History, n
     return springs
 
 
-def _add_symbolic_passive_torques(mbs, nodes, symbolic: SymbolicPassive) -> dict[str, int]:
-    """One ObjectGenericODE2 over three one-coordinate nodes held equal to the phalanx rotations by
-    constraints; its symbolic force function applies eq. (1) of all joints (see exufinger.symbolic_passive)."""
+def _rotation_copies(mbs, nodes: dict[str, int]) -> list[int]:
+    """Three one-coordinate nodes held equal to the rotation displacements of the (proximal, middle, distal)
+    phalanx by constraints (see exufinger.symbolic_passive for why)."""
     rotation_nodes = []
     for s in SEGMENTS[1:]:
         node = mbs.AddNode(NodeGenericODE2(referenceCoordinates=[0.0], initialCoordinates=[0.0],
@@ -375,6 +404,12 @@ def _add_symbolic_passive_torques(mbs, nodes, symbolic: SymbolicPassive) -> dict
         copy = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=0))
         mbs.AddObject(CoordinateConstraint(markerNumbers=[phi, copy], visualization=VCoordinateConstraint(show=False)))
         rotation_nodes.append(node)
+    return rotation_nodes
+
+
+def _add_symbolic_passive_torques(mbs, rotation_nodes: list[int], symbolic: SymbolicPassive) -> dict[str, int]:
+    """One ObjectGenericODE2 over the rotation copies; its symbolic force function applies eq. (1) of all
+    joints (see exufinger.symbolic_passive)."""
     torques = mbs.AddObject(ObjectGenericODE2(nodeNumbers=rotation_nodes, massMatrix=np.zeros((3, 3)),
                                               visualization=VObjectGenericODE2(show=False)))
     symbolic.bind(mbs, torques)

@@ -201,6 +201,11 @@ class Simulation:
     """Adaptive steps: local error estimate [rad] of the phalanx rotations that the step size aims at."""
     newton_tolerance: float = _num(0.0, 1e-2, "1", lo_open=True)
     """Relative tolerance of each step's Newton iteration (Exudyn's ``newton.relativeTolerance``)."""
+    rope_model: str = _choice("reeving", "moment_arm")
+    """Exudyn element of the ropes: 'reeving' (``ObjectConnectorReevingSystemSprings`` over the path's
+    guides and sheaves, the reference) or 'moment_arm' (the same force law on the path length as the linear
+    function of the joint angles that the joint sheaves give; faster, needs a sheave at every crossed
+    joint; see exufinger.ropes)."""
 
     def watched_joints(self) -> tuple[str, ...]:
         """The joints the stop angle watches."""
@@ -249,6 +254,7 @@ ADDED_LATER: dict[str, Any] = {
     "simulation.step_control": "fixed",
     "simulation.step_tolerance": 1e-6,
     "simulation.newton_tolerance": 1e-8,
+    "simulation.rope_model": "reeving",
 }
 """Keys added after parameter files (and FMUs, which pack one) were first written, with the value that
 reproduces what the model did before the key existed. A file without such a key loads with this value;

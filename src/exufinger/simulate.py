@@ -67,7 +67,7 @@ class Sampler:
                 self.last_length = {tn: None for tn in TENDONS}
         else:
             for tn in TENDONS:
-                length = m.rope_length(tn)
+                length = m.rope_length(tn, (theta, omega))
                 last = self.last_length[tn]
                 if last is not None and abs(length - last) > self._jump:
                     raise SimulationError(
@@ -90,8 +90,8 @@ class Sampler:
             row[f"theta_{j}_deg"] = math.degrees(theta[i])
             row[f"omega_{j}"] = float(omega[i])
         for tn in TENDONS:
-            length = m.rope_length(tn)
-            tension = m.rope_tension(tn)
+            length = m.rope_length(tn, state)
+            tension = m.rope_tension(tn, state)
             row[f"tension_{tn}"] = tension
             row[f"path_length_{tn}"] = length
             row[f"excursion_{tn}"] = m.initial_path_length[tn] - length

@@ -338,7 +338,8 @@ def _posed_model(result: Result, t: float | None):
     t0 = float(result.time[0])
     if not (math.isfinite(t_run) and t0 - 1e-12 <= t_run <= result.t_stop + 1e-12):
         raise VisualError(f"time = {t_run!r} s: outside the run (allowed [{t0:g}, {result.t_stop:g}] s)")
-    model = build_model(result.params)
+    # a picture only: the reeving ropes, which Exudyn's renderer draws (the moment-arm element has no geometry)
+    model = build_model(with_overrides(result.params, {"simulation.rope_model": "reeving"}))
     shortening = {tn: result.at(f"shortening_{tn}", t_run) for tn in TENDONS if f"shortening_{tn}" in result.signals}
     pose_model(model, angles_at(result, t_run), t_run, shortening)
     return model

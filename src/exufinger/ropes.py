@@ -1,0 +1,133 @@
+"""The rope force law and the moment-arm rope element (``simulation.rope_model = "moment_arm"``).
+
+With every pulley present each joint the tendon crosses carries a joint-concentric sheave whose radius is
+the moment arm (:mod:`exufinger.routing`). While every sheave wraps, the tendon's path length is then the
+linear function of the joint angles
+
+    L(theta) = L(theta0) - sum_j r_j * (theta_j - theta0_j)        [m]
+
+exactly: the spans on one segment keep their length, a span that crosses a joint turns about the joint
+centre, and only the arc on the sheave changes. The moment-arm element applies Exudyn's reeving-system force
+law (:func:`rope_force`) to that length, as one ``ObjectGenericODE2`` over the three phalanx rotations
+(copied onto one-coordinate nodes, see :mod:`exufinger.symbolic_passive`) and the two drive coordinates.
+It gives the reeving system's trajectories (tests/test_rope_model.py) at a fraction of its cost: the
+reeving system computes its tangents by a Newton iteration at every evaluation and has no analytic Jacobian.
+
+Where a sheave stops wrapping the formula no longer holds; the routing monitor
+(:class:`exufinger.routing.RoutingMonitor`), which checks every step with the reeving geometry, ends the
+run there with the same fault as for the reeving model. A routing without a sheave at every crossed joint
+(pulleys removed, the bowstringing experiments) has no such formula: :func:`rope_model_problems` refuses it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import exudyn as exu
+
+from .params import JOINTS, TENDONS, Params, Rope
+
+esym = exu.symbolic
+
+
+def rope_force(rope: Rope, length: Any, length_t: Any, rest: Any, rest_t: Any) -> Any:
+    """Rope force [N] (positive = tension) of Exudyn's ``ObjectConnectorReevingSystemSprings``:
+    F_lin = (L - L0) EA/L0 + (dL/dt - dL0/dt) DA/L0, and a slack rope (F_lin <= 0) regularised to
+    F_reg tanh(F_lin/F_reg). ``length`` L and ``rest`` L0 [m], their rates [m/s]. Works on floats and on
+    ``exudyn.symbolic.Real``."""
+    f = (length - rest) * rope.axial_stiffness / rest + (length_t - rest_t) * rope.axial_damping / rest
+    reg = rope.regularization_force
+    if isinstance(f, esym.Real):
+        return esym.IfThenElse(f > 0.0, f, reg * esym.tanh(f / reg))
+    return f if f > 0.0 else reg * math.tanh(f / reg)
+
+
+def _has_linear_length(params: Params, tendon: str) -> bool:
+    """True if every span of the path that crosses a joint ends at that joint's sheave, whose neighbours lie
+    on the joint's two segments, and every joint the tendon crosses has one."""
+    from .routing import _local_sheaves, tendon_path
+
+    path = tendon_path(params, tendon)
+    sheaves = {el.joint for el in path if el.kind == "sheave"}
+    return _local_sheaves(path) is not None and sheaves == set(params.tendon.get(tendon).moment_arm)
+
+
+def rope_model_problems(params: Params) -> list[str]:
+    """Why ``simulation.rope_model`` cannot be used with this routing (empty list: it can)."""
+    if params.simulation.rope_model != "moment_arm":
+        return []
+    missing = [t for t in TENDONS if not _has_linear_length(params, t)]
+    if not missing:
+        return []
+    removed = [s for s, present in params.routing.pulleys.items() if not present]
+    return [f"simulation.rope_model = 'moment_arm': the {' and '.join(missing)} path lacks a joint sheave at a "
+            f"joint it crosses (pulleys removed on: {', '.join(removed) or 'none'}), so its length is not "
+            f"linear in the joint angles; use simulation.rope_model = 'reeving'"]
+
+
+class MomentArmRopes:
+    """Both ropes as generalized forces on the phalanx rotations and the drive coordinates."""
+
+    def __init__(self, params: Params, reference_phi: Sequence[float], theta0: Sequence[float],
+                 initial_length: dict[str, float]):
+        """``reference_phi``: reference rotations [rad] of the (proximal, middle, distal) phalanges, to which
+        the rotation nodes add their displacement; ``theta0``: initial joint angles (MCP, PIP, DIP) [rad];
+        ``initial_length``: each tendon's path length at ``theta0`` [m]."""
+        self.rope = params.rope
+        self.reference_phi = tuple(float(p) for p in reference_phi)
+        self.theta0 = tuple(float(a) for a in theta0)
+        self.arms = {t: tuple(float(params.tendon.get(t).moment_arm.get(j, 0.0)) for j in JOINTS) for t in TENDONS}
+        """Moment arm [m] of each tendon at (MCP, PIP, DIP); 0 where it does not cross."""
+        self.initial_length = {t: float(initial_length[t]) for t in TENDONS}
+        self.reference_length = {t: self.initial_length[t] + params.tendon.get(t).slack for t in TENDONS}
+        """Rest length [m] at zero shortening: L0 = reference_length - s."""
+
+    def length(self, tendon: str, theta: Sequence[Any]) -> Any:
+        """Path length [m] at joint angles ``theta`` (MCP, PIP, DIP) [rad]."""
+        r, th0 = self.arms[tendon], self.theta0
+        return self.initial_length[tendon] - (r[0] * (theta[0] - th0[0]) + r[1] * (theta[1] - th0[1])
+                                              + r[2] * (theta[2] - th0[2]))
+
+    def length_rate(self, tendon: str, omega: Sequence[Any]) -> Any:
+        """Path length rate [m/s] at joint rates ``omega`` [rad/s]."""
+        r = self.arms[tendon]
+        return -(r[0] * omega[0] + r[1] * omega[1] + r[2] * omega[2])
+
+    def tension(self, tendon: str, theta: Sequence[Any], omega: Sequence[Any], s: Any, s_t: Any) -> Any:
+        """Rope force [N] at joint angles/rates and drive coordinate ``s`` [m] (shortening) and its rate [m/s]."""
+        return rope_force(self.rope, self.length(tendon, theta), self.length_rate(tendon, omega),
+                          self.reference_length[tendon] - s, -s_t)
+
+    def generalized_forces(self, q: Sequence[Any], q_t: Sequence[Any]) -> list:
+        """Generalized forces on the coordinates (proximal, middle, distal rotation displacement [rad], FDS
+        and FDP drive coordinate [m]): -F dL/dq on the rotations [N m], -F on the drive coordinates [N]."""
+        ref = self.reference_phi
+        phi = [ref[0] + q[0], ref[1] + q[1], ref[2] + q[2]]
+        theta = [-phi[0], phi[0] - phi[1], phi[1] - phi[2]]
+        omega = [-q_t[0], q_t[0] - q_t[1], q_t[1] - q_t[2]]
+        out: list = [0.0] * 5
+        for k, tendon in enumerate(TENDONS):
+            f = self.tension(tendon, theta, omega, q[3 + k], q_t[3 + k])
+            r = self.arms[tendon]
+            # dL/dphi from theta = (-phi0, phi0 - phi1, phi1 - phi2) and dL/dtheta_j = -r_j
+            out[0] = out[0] + f * (r[1] - r[0])
+            out[1] = out[1] + f * (r[2] - r[1])
+            out[2] = out[2] - f * r[2]
+            out[3 + k] = -f
+        return out
+
+    def bind(self, mbs: exu.MainSystem, generic_ode2: int, symbolic: bool) -> None:
+        """Set :meth:`generalized_forces` as the force function of ``generic_ode2`` (an ObjectGenericODE2 over
+        the three rotation nodes and the FDS and FDP drive nodes): recorded as an exudyn.symbolic function
+        with ``symbolic``, else as a Python user function."""
+
+        def rope_forces(mbs, t, itemNumber, q, q_t):
+            return self.generalized_forces(q, q_t)
+
+        if symbolic:
+            from .symbolic_passive import bind
+
+            bind(mbs, generic_ode2, "ObjectGenericODE2", "forceUserFunction", rope_forces, 5)
+        else:
+            mbs.SetObjectParameter(generic_ode2, "forceUserFunction", rope_forces)
