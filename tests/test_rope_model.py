@@ -1,6 +1,7 @@
 """The moment-arm ropes (``simulation.rope_model = "moment_arm"``, exufinger.ropes) against Exudyn's reeving
 systems: the geometry it rests on, its force law, and the trajectories of every scenario it can run."""
 
+import itertools
 import math
 
 import numpy as np
@@ -15,8 +16,8 @@ from exufinger.params import SEGMENTS, ParameterError
 from exufinger.ropes import MomentArmRopes, rope_force, rope_model_problems
 
 MOMENT_ARM = {"simulation.rope_model": "moment_arm"}
-ANGLE_TOLERANCE_DEG = 1e-4   # measured up to 4.3e-6 deg (fig5-no-passive, sens-dip-radius)
-TENSION_TOLERANCE_N = 1e-3   # measured up to 3.0e-5 N
+ANGLE_TOLERANCE_DEG = 5e-5   # measured up to 4.3e-6 deg (fig5-no-passive, sens-dip-radius)
+TENSION_TOLERANCE_N = 1e-4   # measured up to 3.0e-5 N
 LENGTH_TOLERANCE_M = 1e-9
 
 
@@ -39,20 +40,44 @@ def _arm_ropes(params) -> MomentArmRopes:
     return MomentArmRopes(params, [phi[s][1] for s in SEGMENTS[1:]], theta0, lengths)
 
 
-@pytest.mark.parametrize("overrides", [{}, {"routing.sheave_segment.PIP": "middle", "routing.sheave_segment.MCP": "proximal"},
-                                       {"tendon.FDP.moment_arm.DIP": 0.008, "routing.clearance": 0.004}])
-def test_path_length_is_linear_in_the_joint_angles(overrides):
-    """The claim the element rests on: inside the routing's range the reeving geometry's length is
-    L(theta0) - sum r_j (theta_j - theta0_j), at random postures of the whole range."""
-    params = ef.with_overrides(ef.default_params(), overrides)
+def _assert_linear_length(params, n: int, tolerance: float) -> None:
     ropes = _arm_ropes(params)
     intervals = routing.RoutingMonitor(params).intervals
     assert intervals is not None
     rng = np.random.default_rng(3)
-    for _ in range(50):
+    for _ in range(n):
         theta = [rng.uniform(max(lo, -1.0), min(hi, 2.5)) for lo, hi in (intervals[k] for k in range(3))]
         for t in ef.TENDONS:
-            assert ropes.length(t, theta) == pytest.approx(routing.reeving(params, t, theta).length, abs=1e-12)
+            assert ropes.length(t, theta) == pytest.approx(routing.reeving(params, t, theta).length, abs=tolerance)
+
+
+@pytest.mark.parametrize("overrides", [{}, {"routing.sheave_segment.PIP": "middle", "routing.sheave_segment.MCP": "proximal"},
+                                       {"tendon.FDP.moment_arm.DIP": 0.008, "routing.clearance": 0.004},
+                                       {"routing.pulleys.distal": False},
+                                       {"routing.pulleys.metacarpal": False, "routing.sheave_segment.MCP": "proximal"}])
+def test_path_length_is_linear_in_the_joint_angles(overrides):
+    """The claim the element rests on: inside the routing's range the reeving geometry's length is
+    L(theta0) - sum r_j (theta_j - theta0_j), at random postures of the whole range (also for the
+    pulley removals that keep a sheave at every crossed joint)."""
+    params = ef.with_overrides(ef.default_params(), overrides)
+    assert not rope_model_problems(ef.with_overrides(params, MOMENT_ARM))
+    _assert_linear_length(params, 50, 1e-12)
+
+
+def test_every_accepted_routing_has_a_linear_length():
+    """All 16 pulley and 8 sheave-owner combinations: each one moment_arm accepts is linear."""
+    accepted = 0
+    owners = [(a, b, c) for a in ("metacarpal", "proximal") for b in ("proximal", "middle") for c in ("middle", "distal")]
+    for present in itertools.product((True, False), repeat=4):
+        for owner in owners:
+            overrides = {**{f"routing.pulleys.{s}": p for s, p in zip(SEGMENTS, present)},
+                         **{f"routing.sheave_segment.{j}": o for j, o in zip(ef.JOINTS, owner)}}
+            params = ef.with_overrides(ef.default_params(), {**overrides, **MOMENT_ARM})
+            if rope_model_problems(params):
+                continue
+            accepted += 1
+            _assert_linear_length(params, 5, 1e-10)
+    assert 8 < accepted < 128  # every routing with all pulleys, some with pulleys removed, not all
 
 
 def test_generalized_forces_are_the_tension_on_the_length_gradient():
@@ -105,7 +130,7 @@ def test_moment_arm_ropes_follow_the_reeving_systems(name, run_cache):
     for t in ef.TENDONS:
         assert np.abs(arm[f"tension_{t}"] - reeving[f"tension_{t}"]).max() < TENSION_TOLERANCE_N
         assert np.abs(arm[f"path_length_{t}"] - reeving[f"path_length_{t}"]).max() < LENGTH_TOLERANCE_M
-        assert (arm[f"slack_{t}"] == reeving[f"slack_{t}"]).mean() > 0.99  # the take-up sample may differ
+        assert (arm[f"slack_{t}"] != reeving[f"slack_{t}"]).sum() <= 1  # at most the take-up sample differs
 
 
 @pytest.mark.parametrize("name", REFUSED)
@@ -121,6 +146,15 @@ def test_cli_refusal_is_one_line_exit_2(capsys):
     code = main(["run", "no-pulleys", "--set", "simulation.rope_model=moment_arm"])
     err = capsys.readouterr().err
     assert code == 2 and "simulation.rope_model = 'moment_arm'" in err and "Traceback" not in err
+
+
+def test_fmu_build_refuses_a_pulley_removal_with_the_moment_arm_ropes(tmp_path, capsys):
+    """The FMU's numerics include the moment-arm ropes: a build that removes the PIP sheave says what to set."""
+    out = tmp_path / "f.fmu"
+    assert main(["fmu", "build", "--out", str(out), "--set", "routing.pulleys.proximal=false"]) == 2
+    assert "simulation.rope_model = 'reeving'" in capsys.readouterr().err and not out.exists()
+    assert main(["fmu", "build", "--out", str(out), "--set", "routing.pulleys.proximal=false",
+                 "--set", "simulation.rope_model=reeving"]) == 0 and out.exists()
 
 
 def test_python_and_symbolic_moment_arm_ropes_agree():

@@ -109,12 +109,13 @@ def test_fmu_numerics_cost_per_communication_step_and_accuracy():
         cosim.do_step(cosim.time, 1e-3)
         n += 1
     it = cosim._stepper.solver.it
-    # measured 1.13 steps, 0.25 Jacobians and 3.57 Newton iterations per communication step
+    # measured 1.14 steps, 0.032 Jacobians and 2.89 Newton iterations per communication step (with the
+    # reeving ropes: 1.13, 0.25 and 3.57)
     assert cosim._stepper.steps / n < 1.25
-    assert it.newtonJacobiCount / n < 0.4
+    assert it.newtonJacobiCount / n < 0.1
     assert n == round(lib.t_stop / 1e-3)  # the stop rule fires on the library's sample
     end = np.degrees([cosim.outputs[f"theta_{j}"] for j in ef.JOINTS])
-    assert np.abs(end - angles_deg(lib)[-1]).max() < 1e-3  # measured 1e-5 deg
+    assert np.abs(end - angles_deg(lib)[-1]).max() < 1e-3  # measured 4.3e-4 deg
 
 
 # ----------------------------------------------------------------------------------------------

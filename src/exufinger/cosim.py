@@ -89,8 +89,9 @@ PARAMETERS: dict[str, tuple[str, str]] = {
     "simulation.newton_tolerance": ("fixed", "relative tolerance of each step's Newton iteration"),
     "simulation.rope_model": ("fixed", "Exudyn element of the ropes: 'moment_arm' (the reeving system's force "
                                        "law on the path length as the linear function of the joint angles that "
-                                       "the joint sheaves give; needs every pulley present) or 'reeving' (Exudyn's "
-                                       "reeving system over the guides and sheaves, needed with pulleys removed)"),
+                                       "the joint sheaves give; needs a sheave at every joint a tendon crosses) or "
+                                       "'reeving' (Exudyn's reeving system over the guides and sheaves, needed for "
+                                       "the pulley-removal experiments)"),
     "simulation.user_functions": ("fixed", "passive torques and drive as Python user functions ('python', the "
                                            "reference) or exudyn.symbolic ones ('symbolic', faster, same results)"),
     "simulation.stop_angle_deg": ("fixed", "flexion at which the FMU asks to end the simulation (if stop_at_angle)"),

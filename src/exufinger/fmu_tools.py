@@ -107,10 +107,16 @@ def build_script_fmu(script: str | Path, out: str | Path, fmi: int = 2, project_
 def build_fmu(out: str | Path, fmi: int = 2, params: Params | None = None) -> Path:
     """Build the finger FMU for FMI ``fmi`` (2 or 3) from ``params`` (if None:
     :func:`~exufinger.cosim.fmu_default_params`, the package defaults with the FMU's numerics) into
-    ``out`` (a .fmu file or a directory). Returns the FMU path."""
+    ``out`` (a .fmu file or a directory). Returns the FMU path. Raises ParameterError for parameters the
+    model cannot be built from (e.g. pulleys removed with the moment-arm ropes of the FMU's numerics)."""
     from .cosim import fmu_default_params
+    from .model import build_problems
+    from .params import ParameterError
 
     params = params if params is not None else fmu_default_params()
+    problems = build_problems(params)
+    if problems:
+        raise ParameterError(problems)
     with tempfile.TemporaryDirectory(prefix="exufinger-params-") as tmp:
         params_file = Path(tmp) / PARAMS_RESOURCE
         params_file.write_text(to_toml(params), encoding="utf-8")

@@ -45,7 +45,7 @@ from exudyn.itemInterface import (
 from . import passive as passive_torque
 from .params import JOINTS, SEGMENTS, TENDONS, Params, validate
 from .ropes import MomentArmRopes, rope_model_problems
-from .routing import PathElement, path_problems, reeving, segment_poses, tendon_path, to_world
+from .routing import PathElement, flexion, path_problems, reeving, segment_poses, tendon_path, to_world
 from .symbolic_passive import SymbolicDrive, SymbolicPassive
 
 ROPE_COORDINATE_MASS = 1e-3
@@ -91,8 +91,8 @@ class FingerModel:
     ``rope_constraints`` (length drive) and ``rope_loads`` (force drive) per tendon name. With
     ``simulation.user_functions = "symbolic"`` every joint's ``springs`` entry is the one ObjectGenericODE2
     that applies all passive torques, and ``symbolic_passive``/``symbolic_drive`` hold the recorded functions.
-    With ``simulation.rope_model = "moment_arm"`` every tendon's ``ropes`` entry is the one ObjectGenericODE2
-    that applies both rope forces, and ``moment_arm_ropes`` holds its force law.
+    With ``simulation.rope_model = "moment_arm"`` ``ropes`` is empty: ``rope_forces`` is the one
+    ObjectGenericODE2 that applies both rope forces, and ``moment_arm_ropes`` holds its force law.
     """
 
     params: Params
@@ -115,6 +115,7 @@ class FingerModel:
     symbolic_passive: SymbolicPassive | None = None
     symbolic_drive: SymbolicDrive | None = None
     moment_arm_ropes: MomentArmRopes | None = None
+    rope_forces: int | None = None
     _rotation_indices: tuple[int, int, int] | None = field(default=None, repr=False)
 
     @property
@@ -134,9 +135,7 @@ class FingerModel:
         q, v = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()
         i0, i1, i2 = self.rotation_indices()
         r0, r1, r2 = self._reference
-        p0, p1, p2 = r0 + q[i0], r1 + q[i1], r2 + q[i2]
-        # flexion is the proximal segment's rotation minus the distal one's (about +z)
-        return np.array((-p0, p0 - p1, p1 - p2)), np.array((-v[i0], v[i0] - v[i1], v[i1] - v[i2]))
+        return np.array(flexion((r0 + q[i0], r1 + q[i1], r2 + q[i2]))), np.array(flexion((v[i0], v[i1], v[i2])))
 
     def rope_length(self, tendon: str, state: tuple[np.ndarray, np.ndarray] | None = None) -> float:
         """Current tendon path length [m]; ``state``: the :meth:`joint_state` if already at hand."""
@@ -149,11 +148,11 @@ class FingerModel:
         """Current rope force [N] (positive = tension; a slack rope shows at most -regularization_force);
         ``state``: the :meth:`joint_state` if already at hand."""
         if self.moment_arm_ropes is not None:
-            sd = self.mbs.systemData
-            i = self.mbs.GetNodeODE2Index(self.rope_nodes[tendon])
+            node = self.rope_nodes[tendon]
+            s = self.mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates)  # a float: one coordinate
+            s_t = self.mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates_t)
             theta, omega = state if state is not None else self.joint_state()
-            return float(self.moment_arm_ropes.tension(tendon, theta, omega, sd.GetODE2Coordinates()[i],
-                                                       sd.GetODE2Coordinates_t()[i]))
+            return float(self.moment_arm_ropes.tension(tendon, theta, omega, s, s_t))
         return float(self.mbs.GetObjectOutput(self.ropes[tendon], exu.OutputVariableType.ForceLocal))
 
     def rope_rest_length(self, tendon: str, t: float) -> float:
@@ -237,10 +236,16 @@ def _rigid_marker(mbs, body: int, local) -> int:
     return mbs.AddMarker(MarkerBodyRigid(bodyNumber=body, localPosition=[local[0], local[1], 0.0]))
 
 
+def build_problems(params: Params) -> list[str]:
+    """Everything that keeps :func:`build_model` from building ``params``, one line each (empty: none):
+    invalid values, path geometry, a rope model the routing cannot use."""
+    return validate(params) + path_problems(params) + rope_model_problems(params)
+
+
 def build_model(params: Params, drive: str = "length") -> FingerModel:
     """Build the Exudyn model for ``params``. ``drive``: 'length' (ropes shortened as prescribed by
     ``model.drive``) or 'force' (ropes pulled with ``model.drive.force`` [N])."""
-    problems = validate(params) + path_problems(params) + rope_model_problems(params)
+    problems = build_problems(params)
     if problems:
         from .params import ParameterError
 
@@ -345,27 +350,29 @@ def build_model(params: Params, drive: str = "length") -> FingerModel:
             sheavesAxes=axes, sheavesRadii=radii,
             visualization=VObjectConnectorReevingSystemSprings(show=True, ropeRadius=0.0004, color=ROPE_COLORS[tname])))
 
-    arm_ropes = None
+    arm_ropes, rope_forces = None, None
     initial_length = {}
     if moment_arm:
         # Exudyn's length rule as exufinger.routing computes it (tests/test_visual.py ties the two together)
         initial_length = {t: reeving(params, t, theta0, paths[t]).length for t in TENDONS}
         arm_ropes = MomentArmRopes(params, [reference_phi[s] for s in SEGMENTS[1:]], theta0, initial_length)
-        both = mbs.AddObject(ObjectGenericODE2(nodeNumbers=rotation_nodes + [rope_nodes[t] for t in TENDONS],
-                                               massMatrix=np.zeros((5, 5)), visualization=VObjectGenericODE2(show=False)))
-        arm_ropes.bind(mbs, both, symbolic)
-        ropes = {t: both for t in TENDONS}
+        rope_forces = mbs.AddObject(ObjectGenericODE2(
+            nodeNumbers=rotation_nodes + [rope_nodes[t] for t in TENDONS], massMatrix=np.zeros((5, 5)),
+            visualization=VObjectGenericODE2(show=False)))
+        arm_ropes.bind(mbs, rope_forces, symbolic)
     mbs.Assemble()
-    for tname in TENDONS if not moment_arm else ():
-        # after Assemble the current configuration is the initial one
-        initial_length[tname] = float(mbs.GetObjectOutput(ropes[tname], exu.OutputVariableType.Distance))
-        mbs.SetObjectParameter(ropes[tname], "referenceLength", initial_length[tname] + params.tendon.get(tname).slack)
+    if not moment_arm:
+        for tname in TENDONS:
+            # after Assemble the current configuration is the initial one
+            initial_length[tname] = float(mbs.GetObjectOutput(ropes[tname], exu.OutputVariableType.Distance))
+            mbs.SetObjectParameter(ropes[tname], "referenceLength", initial_length[tname] + params.tendon.get(tname).slack)
 
     return FingerModel(params=params, SC=SC, mbs=mbs, drive=model_drive, nodes=nodes, bodies=bodies,
                        joints=joints, springs=springs, ropes=ropes, rope_nodes=rope_nodes,
                        rope_constraints=rope_constraints, rope_loads=rope_loads, paths=paths,
                        initial_path_length=initial_length, reference_phi=reference_phi, history=history,
-                       symbolic_passive=sym_passive, symbolic_drive=sym_drive, moment_arm_ropes=arm_ropes)
+                       symbolic_passive=sym_passive, symbolic_drive=sym_drive, moment_arm_ropes=arm_ropes,
+                       rope_forces=rope_forces)
 
 
 def _add_passive_torques(mbs, params: Params, joint_markers, history: History, rotation_nodes: list[int],

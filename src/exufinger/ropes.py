@@ -1,6 +1,6 @@
 """The rope force law and the moment-arm rope element (``simulation.rope_model = "moment_arm"``).
 
-With every pulley present each joint the tendon crosses carries a joint-concentric sheave whose radius is
+With the pulleys present each joint the tendon crosses carries a joint-concentric sheave whose radius is
 the moment arm (:mod:`exufinger.routing`). While every sheave wraps, the tendon's path length is then the
 linear function of the joint angles
 
@@ -14,9 +14,10 @@ It gives the reeving system's trajectories (tests/test_rope_model.py) at a fract
 reeving system computes its tangents by a Newton iteration at every evaluation and has no analytic Jacobian.
 
 Where a sheave stops wrapping the formula no longer holds; the routing monitor
-(:class:`exufinger.routing.RoutingMonitor`), which checks every step with the reeving geometry, ends the
-run there with the same fault as for the reeving model. A routing without a sheave at every crossed joint
-(pulleys removed, the bowstringing experiments) has no such formula: :func:`rope_model_problems` refuses it.
+(:class:`exufinger.routing.RoutingMonitor`), which checks the posture with the reeving geometry at every
+sample (every communication step in the FMU), ends the run there with the same fault as for the reeving
+model. A routing without a sheave at every crossed joint (pulleys removed, the bowstringing experiments)
+has no such formula: :func:`rope_model_problems` refuses it.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ from typing import Any, Sequence
 
 import exudyn as exu
 
-from .params import JOINTS, TENDONS, Params, Rope
+from .params import JOINTS, TENDON_JOINTS, TENDONS, Params, Rope
+from .routing import flexion, has_linear_length, tendon_path
 
 esym = exu.symbolic
 
@@ -43,34 +45,24 @@ def rope_force(rope: Rope, length: Any, length_t: Any, rest: Any, rest_t: Any) -
     return f if f > 0.0 else reg * math.tanh(f / reg)
 
 
-def _has_linear_length(params: Params, tendon: str) -> bool:
-    """True if every span of the path that crosses a joint ends at that joint's sheave, whose neighbours lie
-    on the joint's two segments, and every joint the tendon crosses has one."""
-    from .routing import _local_sheaves, tendon_path
-
-    path = tendon_path(params, tendon)
-    sheaves = {el.joint for el in path if el.kind == "sheave"}
-    return _local_sheaves(path) is not None and sheaves == set(params.tendon.get(tendon).moment_arm)
-
-
 def rope_model_problems(params: Params) -> list[str]:
     """Why ``simulation.rope_model`` cannot be used with this routing (empty list: it can)."""
     if params.simulation.rope_model != "moment_arm":
         return []
-    missing = [t for t in TENDONS if not _has_linear_length(params, t)]
-    if not missing:
+    refused = [t for t in TENDONS if not has_linear_length(tendon_path(params, t), TENDON_JOINTS[t])]
+    if not refused:
         return []
     removed = [s for s, present in params.routing.pulleys.items() if not present]
-    return [f"simulation.rope_model = 'moment_arm': the {' and '.join(missing)} path lacks a joint sheave at a "
-            f"joint it crosses (pulleys removed on: {', '.join(removed) or 'none'}), so its length is not "
-            f"linear in the joint angles; use simulation.rope_model = 'reeving'"]
+    return [f"simulation.rope_model = 'moment_arm': the {' and '.join(refused)} path does not cross every joint "
+            f"over that joint's sheave (pulleys removed on: {', '.join(removed)}), so its length is not linear "
+            f"in the joint angles; use simulation.rope_model = 'reeving'"]
 
 
 class MomentArmRopes:
     """Both ropes as generalized forces on the phalanx rotations and the drive coordinates."""
 
     def __init__(self, params: Params, reference_phi: Sequence[float], theta0: Sequence[float],
-                 initial_length: dict[str, float]):
+                 initial_length: dict[str, float]) -> None:
         """``reference_phi``: reference rotations [rad] of the (proximal, middle, distal) phalanges, to which
         the rotation nodes add their displacement; ``theta0``: initial joint angles (MCP, PIP, DIP) [rad];
         ``initial_length``: each tendon's path length at ``theta0`` [m]."""
@@ -103,14 +95,13 @@ class MomentArmRopes:
         """Generalized forces on the coordinates (proximal, middle, distal rotation displacement [rad], FDS
         and FDP drive coordinate [m]): -F dL/dq on the rotations [N m], -F on the drive coordinates [N]."""
         ref = self.reference_phi
-        phi = [ref[0] + q[0], ref[1] + q[1], ref[2] + q[2]]
-        theta = [-phi[0], phi[0] - phi[1], phi[1] - phi[2]]
-        omega = [-q_t[0], q_t[0] - q_t[1], q_t[1] - q_t[2]]
+        theta = flexion([ref[0] + q[0], ref[1] + q[1], ref[2] + q[2]])
+        omega = flexion(q_t)
         out: list = [0.0] * 5
         for k, tendon in enumerate(TENDONS):
             f = self.tension(tendon, theta, omega, q[3 + k], q_t[3 + k])
             r = self.arms[tendon]
-            # dL/dphi from theta = (-phi0, phi0 - phi1, phi1 - phi2) and dL/dtheta_j = -r_j
+            # dL/dphi from theta = flexion(phi) = (-phi0, phi0 - phi1, phi1 - phi2) and dL/dtheta_j = -r_j
             out[0] = out[0] + f * (r[1] - r[0])
             out[1] = out[1] + f * (r[2] - r[1])
             out[2] = out[2] - f * r[2]

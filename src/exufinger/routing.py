@@ -95,6 +95,13 @@ def path_problems(params: Params) -> list[str]:
 # ----------------------------------------------------------------------------------------------
 # planar kinematics shared by the model build, drawings and reports (no Exudyn)
 
+def flexion(phi: Sequence) -> list:
+    """Joint flexion angles (MCP, PIP, DIP) [rad] from the absolute rotations of the (proximal, middle,
+    distal) phalanges [rad, about +z] (flexion is a rotation about -z); rates from rates alike. Floats or
+    ``exudyn.symbolic.Real``."""
+    return [-phi[0], phi[0] - phi[1], phi[1] - phi[2]]
+
+
 def segment_poses(params: Params, angles_rad) -> dict[str, tuple[np.ndarray, float]]:
     """World origin [m] and absolute rotation [rad, about +z] of each segment frame for joint flexion
     angles ``(MCP, PIP, DIP)`` [rad]."""
@@ -255,6 +262,15 @@ def _local_sheaves(path: Sequence[PathElement]) -> list[int] | None:
     return sheaves
 
 
+def has_linear_length(path: Sequence[PathElement], crossed: Sequence[str]) -> bool:
+    """True if the length of ``path`` (crossing the joints ``crossed``) is, wherever every sheave wraps,
+    L(theta0) - sum_j r_j (theta_j - theta0_j): every span that crosses a joint ends at that joint's
+    sheave, whose neighbours lie on the joint's two segments, and every crossed joint has its sheave.
+    (Conservative: a span between the sheaves of two joints also keeps its length, but is refused.)"""
+    sheaves = {el.joint for el in path if el.kind == "sheave"}
+    return _local_sheaves(path) is not None and sheaves == set(crossed)
+
+
 def _is_local(path: Sequence[PathElement], i: int) -> bool:
     k = JOINTS.index(path[i].joint)
     own = {SEGMENTS[k], SEGMENTS[k + 1]}
@@ -389,5 +405,5 @@ class RoutingMonitor:
         return None
 
 
-__all__ = ["PathElement", "tendon_path", "path_problems", "segment_poses", "to_world", "fingertip", "fingertip_xy",
+__all__ = ["PathElement", "tendon_path", "path_problems", "has_linear_length", "flexion", "segment_poses", "to_world", "fingertip", "fingertip_xy",
            "joint_centres", "JOINTS", "WRAP_RANGE", "PathGeometryError", "Reeving", "reeving", "RoutingMonitor"]

@@ -66,6 +66,8 @@ class Sampler:
             if self.last_length[TENDONS[0]] is not None:
                 self.last_length = {tn: None for tn in TENDONS}
         else:
+            # (the moment-arm ropes' length is linear in the angles and cannot jump; the routing check above
+            # is what stops them)
             for tn in TENDONS:
                 length = m.rope_length(tn, (theta, omega))
                 last = self.last_length[tn]

@@ -32,6 +32,7 @@ import exudyn as exu
 from exudyn.advancedUtilities import userFunctionArgsDict
 
 from .params import JOINTS, TENDONS, Passive
+from .routing import flexion
 
 esym = exu.symbolic
 
@@ -47,8 +48,7 @@ def generalized_torques(passive: Passive, phi: Sequence[Any], phi_t: Sequence[An
     torque tau_j (positive flexes, i.e. about -z on the distal segment) acts -tau_j on its distal and
     +tau_j on its proximal segment.
     """
-    theta = [-phi[0], phi[0] - phi[1], phi[1] - phi[2]]
-    omega = [-phi_t[0], phi_t[0] - phi_t[1], phi_t[1] - phi_t[2]]
+    theta, omega = flexion(phi), flexion(phi_t)
     sign = 1.0 if passive.history_sign == "paper" else -1.0
     tau = []
     for i, j in enumerate(JOINTS):
