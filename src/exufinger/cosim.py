@@ -35,7 +35,7 @@ import exudyn as exu
 import numpy as np
 
 from .model import Stepper, build_model
-from .params import ADDED_LATER, JOINTS, TENDONS, Params, default_params, with_overrides
+from .params import ADDED_LATER, JOINTS, SEGMENTS, TENDONS, Params, default_params, with_overrides
 from .simulate import Sampler
 
 DRIVES = ("length", "force")
@@ -73,7 +73,7 @@ PARAMETERS: dict[str, tuple[str, str]] = {
     "passive.history_sign": ("fixed", "Delta-theta = theta(t-d) - theta(t) ('paper') or the opposite ('damping')"),
     "passive.history_delay": ("fixed", "delay d of the Delta-theta term (paper: 5 ms)"),
     **{f"routing.pulleys.{s}": ("fixed", f"pulleys (guides and sheaves) on the {s} segment present")
-       for s in ("metacarpal", "proximal", "middle", "distal")},
+       for s in SEGMENTS},
     **{f"routing.sheave_segment.{j}": ("fixed", f"segment that carries the {j} sheave (proximal or distal of the joint)")
        for j in JOINTS},
     **{f"initial.{j}_deg": ("fixed", f"initial {j} flexion") for j in JOINTS},

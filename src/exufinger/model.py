@@ -527,8 +527,8 @@ class Stepper:
                 # record the state this step starts from (where the previous step ended; the same numbers
                 # as FingerModel.joint_state), then look up t - delay for the coming step
                 q = sd.GetODE2Coordinates(start)
-                p0, p1, p2 = ref[0] + q[rotation[0]], ref[1] + q[rotation[1]], ref[2] + q[rotation[2]]
-                history.record(sd.GetTime(start), (0.0 - p0, p0 - p1, p1 - p2))
+                history.record(sd.GetTime(start),
+                               flexion((ref[0] + q[rotation[0]], ref[1] + q[rotation[1]], ref[2] + q[rotation[2]])))
                 history.current_delayed = history.delayed(t)
                 if symbolic is not None:
                     symbolic.set_delayed(history.current_delayed)

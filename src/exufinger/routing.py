@@ -123,12 +123,12 @@ def to_world(pose: tuple[np.ndarray, float], local) -> np.ndarray:
 
 def fingertip(params: Params, angles_rad) -> np.ndarray:
     """Fingertip (distal segment's end on its axis) in world coordinates [m]."""
-    poses = segment_poses(params, angles_rad)
-    return to_world(poses["distal"], (params.segment.distal.length, 0.0))
+    return np.array(fingertip_xy(params, angles_rad))
 
 
 def fingertip_xy(params: Params, angles_rad) -> tuple[float, float]:
-    """:func:`fingertip` as two floats [m], without arrays (for per-step outputs)."""
+    """:func:`fingertip` as two floats [m] (the chain of :func:`segment_poses` without arrays, for per-step
+    outputs)."""
     x = y = phi = 0.0
     for i, seg in enumerate(SEGMENTS[1:]):
         phi -= float(angles_rad[i])
@@ -199,6 +199,13 @@ def _posture(angles) -> str:
     return "(" + ", ".join(f"{j} {math.degrees(a):.1f}" for j, a in zip(JOINTS, angles)) + " deg)"
 
 
+def _arc(n_in: tuple[float, float], n_out: tuple[float, float], axis_z: float) -> float:
+    """Wrap angle [rad, in [0, 2*pi)] of a sheave between the normals of its incoming and outgoing
+    tangents, measured about its axis (Exudyn's rule)."""
+    ang = axis_z * math.atan2(n_in[0] * n_out[1] - n_in[1] * n_out[0], n_in[0] * n_out[0] + n_in[1] * n_out[1])
+    return ang % (2 * math.pi)
+
+
 def _tangent_normal(p0, r0: float, p1, r1: float) -> tuple[float, float] | None:
     """Left normal of the common tangent running from circle (``p0``, ``r0``) to circle (``p1``, ``r1``),
     each circle on the rope's left for a positive (signed) radius; None if one lies inside the other."""
@@ -235,9 +242,7 @@ def reeving(params: Params, tendon: str, angles, path: Sequence[PathElement] | N
     for i, el in enumerate(path):
         if el.radius == 0.0:
             continue
-        n_in, n_out = normals[i - 1], normals[i]  # a sheave is never first or last
-        ang = el.axis_z * math.atan2(n_in[0] * n_out[1] - n_in[1] * n_out[0], n_in[0] * n_out[0] + n_in[1] * n_out[1])
-        ang %= 2 * math.pi
+        ang = _arc(normals[i - 1], normals[i], el.axis_z)  # a sheave is never first or last
         wraps[el.joint] = ang
         length += el.radius * ang
     return Reeving(length=length, wraps=wraps)
@@ -284,8 +289,7 @@ def _sheave_wrap(params: Params, angles, path: Sequence[PathElement], i: int) ->
     n_in, n_out = _tangent_normal(pts[0], r[0], pts[1], r[1]), _tangent_normal(pts[1], r[1], pts[2], r[2])
     if n_in is None or n_out is None:
         return None
-    ang = path[i].axis_z * math.atan2(n_in[0] * n_out[1] - n_in[1] * n_out[0], n_in[0] * n_out[0] + n_in[1] * n_out[1])
-    return ang % (2 * math.pi)
+    return _arc(n_in, n_out, path[i].axis_z)
 
 
 def _valid_interval(params: Params, path: Sequence[PathElement], i: int, angles0) -> tuple[float, float] | None:
