@@ -13,10 +13,16 @@ import math
 from pathlib import Path
 from typing import Any
 
-from exufinger.fmu_tools import packed_variable_problems
+import exufinger
+from exufinger.cosim import FmuCore, default_experiment
+from exufinger.fmu_tools import PARAMS_RESOURCE, load_resource_params, packed_variable_problems
+from exufinger.params import Params
 
 FALLBACK = {"Real": math.nan, "Boolean": False, "String": ""}
 """Value returned by a getter that failed (after logging the error)."""
+AUTHOR = "exufinger developers"
+DESCRIPTION = ("Index finger driven by FDS and FDP (Kamper, Hornby & Rymer 2002) as an Exudyn multibody "
+               "model; see docs/FMU.md of exufinger")
 
 
 class CoreCalls:
@@ -28,6 +34,17 @@ class CoreCalls:
 
     def _log(self, message: Any, status: Any) -> None:
         self.log(str(message), status)
+
+    def _start_core(self, experiment_type: Any) -> Params:
+        """Make the :class:`FmuCore` from the parameters packed in the FMU's resources, set the version and
+        the DefaultExperiment (``experiment_type``: the pythonfmu(3) DefaultExperiment class); returns the
+        parameters."""
+        base = load_resource_params(Path(self.resources) / PARAMS_RESOURCE)
+        self.version = exufinger.__version__
+        self.core = FmuCore(base)
+        start, stop, step = default_experiment(base)
+        self.default_experiment = experiment_type(start_time=start, stop_time=stop, step_size=step)
+        return base
 
     def _check_packed_variables(self, resources: str | Path) -> None:
         """Put the core in its error state if the FMU's packed description gives its variables other value

@@ -6,7 +6,6 @@ the FMI 3 slave. The FMU runs in the host's Python, which must have exufinger in
 
 import ctypes
 from functools import partial
-from pathlib import Path
 
 # In a C++ host, pythonfmu wraps every FMI call in PyGILState_Ensure/Release, so the calling thread's
 # Python thread state is created and destroyed per call, while pybind11 (exudyn) remembers the one it saw
@@ -16,10 +15,9 @@ ctypes.pythonapi.PyGILState_Ensure()
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String  # noqa: E402
 from pythonfmu.enums import Fmi2Status  # noqa: E402
 
-import exufinger  # noqa: E402
-from exufinger.cosim import FmuCore, default_experiment, fmu_variables  # noqa: E402
-from exufinger.fmu.core_calls import FALLBACK, CoreCalls  # noqa: E402
-from exufinger.fmu_tools import PARAMS_RESOURCE, complete_fmi2_description, load_resource_params  # noqa: E402
+from exufinger.cosim import fmu_variables  # noqa: E402
+from exufinger.fmu.core_calls import AUTHOR, DESCRIPTION, FALLBACK, CoreCalls  # noqa: E402
+from exufinger.fmu_tools import complete_fmi2_description  # noqa: E402
 
 TYPES = {"Real": Real, "Boolean": Boolean, "String": String}
 
@@ -28,18 +26,13 @@ TYPES = {"Real": Real, "Boolean": Boolean, "String": String}
 
 
 class ExufingerFingerFMI2(CoreCalls, Fmi2Slave):
-    author = "exufinger developers"
-    description = ("Index finger driven by FDS and FDP (Kamper, Hornby & Rymer 2002) as an Exudyn multibody "
-                   "model; see docs/FMU.md of exufinger")
+    author = AUTHOR
+    description = DESCRIPTION
     ERROR, WARNING = Fmi2Status.error, Fmi2Status.warning
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        base = load_resource_params(Path(self.resources) / PARAMS_RESOURCE)
-        self.version = exufinger.__version__
-        self.core = FmuCore(base)
-        start, stop, step = default_experiment(base)
-        self.default_experiment = DefaultExperiment(start_time=start, stop_time=stop, step_size=step)
+        base = self._start_core(DefaultExperiment)
         for var in fmu_variables(base):
             setter = None if var.causality == "output" else partial(self._set, var.name)
             self.register_variable(TYPES[var.type](

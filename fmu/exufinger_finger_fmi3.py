@@ -6,7 +6,6 @@ the FMI 2 slave. The FMU runs in the host's Python, which must have exufinger in
 
 import ctypes
 from functools import partial
-from pathlib import Path
 
 # In a C++ host, pythonfmu3 wraps every FMI call in PyGILState_Ensure/Release, so the calling thread's
 # Python thread state is created and destroyed per call, while pybind11 (exudyn) remembers the one it saw
@@ -16,10 +15,8 @@ ctypes.pythonapi.PyGILState_Ensure()
 from pythonfmu3 import (Boolean, DefaultExperiment, Fmi3Causality, Fmi3Slave, Fmi3Status,  # noqa: E402
                         Fmi3StepResult, Fmi3Variability, Float64, String, Unit)
 
-import exufinger  # noqa: E402
-from exufinger.cosim import UNITS, FmuCore, default_experiment, fmu_variables  # noqa: E402
-from exufinger.fmu.core_calls import FALLBACK, CoreCalls  # noqa: E402
-from exufinger.fmu_tools import PARAMS_RESOURCE, load_resource_params  # noqa: E402
+from exufinger.cosim import UNITS, fmu_variables  # noqa: E402
+from exufinger.fmu.core_calls import AUTHOR, DESCRIPTION, FALLBACK, CoreCalls  # noqa: E402
 
 TYPES = {"Real": Float64, "Boolean": Boolean, "String": String}
 
@@ -32,14 +29,8 @@ class ExufingerFingerFMI3(CoreCalls, Fmi3Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        base = load_resource_params(Path(self.resources) / PARAMS_RESOURCE)
-        self.author = "exufinger developers"
-        self.description = ("Index finger driven by FDS and FDP (Kamper, Hornby & Rymer 2002) as an Exudyn "
-                            "multibody model; see docs/FMU.md of exufinger")
-        self.version = exufinger.__version__
-        self.core = FmuCore(base)
-        start, stop, step = default_experiment(base)
-        self.default_experiment = DefaultExperiment(start_time=start, stop_time=stop, step_size=step)
+        self.author, self.description = AUTHOR, DESCRIPTION
+        base = self._start_core(DefaultExperiment)
         variables = fmu_variables(base)
         used = {v.unit for v in variables if v.unit}
         self.register_units([Unit(name, factor=factor, **exponents)
