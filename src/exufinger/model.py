@@ -137,6 +137,25 @@ class FingerModel:
         r0, r1, r2 = self._reference
         return np.array(flexion((r0 + q[i0], r1 + q[i1], r2 + q[i2]))), np.array(flexion((v[i0], v[i1], v[i2])))
 
+    def set_posture(self, angles_rad, t: float = 0.0, shortening: dict[str, float] | None = None) -> None:
+        """Put the state (the Current and the Visualization configuration, the latter being what Exudyn's
+        renderer draws) at joint angles ``angles_rad`` (MCP, PIP, DIP) [rad], time ``t`` [s] and rope-end
+        shortening [m] per tendon (0 if None). For reading geometry or drawing a model that is not
+        simulated further."""
+        mbs = self.mbs
+        q = np.array(mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Initial))
+        poses = segment_poses(self.params, angles_rad)
+        for s in SEGMENTS[1:]:
+            ref = mbs.GetNodeParameter(self.nodes[s], "referenceCoordinates")
+            com = to_world(poses[s], (self.params.segment.phalanx(s).com, 0.0))
+            i = mbs.GetNodeODE2Index(self.nodes[s])
+            q[i:i + 3] = [com[0] - ref[0], com[1] - ref[1], poses[s][1] - ref[2]]
+        for tn in TENDONS:
+            q[mbs.GetNodeODE2Index(self.rope_nodes[tn])] = (shortening or {}).get(tn, 0.0)
+        for config in (exu.ConfigurationType.Current, exu.ConfigurationType.Visualization):
+            mbs.systemData.SetODE2Coordinates(q.tolist(), configuration=config)
+            mbs.systemData.SetTime(t, configurationType=config)
+
     def rope_length(self, tendon: str, state: tuple[np.ndarray, np.ndarray] | None = None) -> float:
         """Current tendon path length [m]; ``state``: the :meth:`joint_state` if already at hand."""
         if self.moment_arm_ropes is not None:

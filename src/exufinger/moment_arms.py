@@ -18,13 +18,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import exudyn as exu
 import numpy as np
 
 from .model import build_model
-from .params import JOINTS, SEGMENTS, TENDON_JOINTS, TENDONS, Params
+from .params import JOINTS, TENDON_JOINTS, TENDONS, Params
 from .result import save_figure
-from .routing import segment_poses, to_world
 
 RANGE_DEG = (0.0, 80.0)
 """Flexion range over which the arms are tabulated and compared [deg]: the range of the MyoHand values."""
@@ -72,20 +70,10 @@ class PathLengths:
     def __init__(self, params: Params):
         self.params = params
         self.model = build_model(params)
-        mbs = self.model.mbs
-        # node coordinates are displacements from the reference: centre of mass and rotation at t = 0
-        self._ref = np.array(mbs.systemData.GetODE2Coordinates(exu.ConfigurationType.Reference))
-        self._index = {s: mbs.GetNodeODE2Index(self.model.nodes[s]) for s in SEGMENTS[1:]}
 
     def length(self, tendon: str, angles_rad) -> float:
         """Path length [m] of ``tendon`` with joint flexion ``angles_rad`` (MCP, PIP, DIP) [rad]."""
-        poses = segment_poses(self.params, angles_rad)
-        q = np.zeros_like(self._ref)
-        for s in SEGMENTS[1:]:
-            com = to_world(poses[s], (self.params.segment.phalanx(s).com, 0.0))
-            i = self._index[s]
-            q[i: i + 3] = np.array([com[0], com[1], poses[s][1]]) - self._ref[i: i + 3]
-        self.model.mbs.systemData.SetODE2Coordinates(q, exu.ConfigurationType.Current)
+        self.model.set_posture(angles_rad)
         return self.model.rope_length(tendon)
 
 

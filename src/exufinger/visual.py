@@ -298,27 +298,6 @@ def animate(result: Result, out_path: str | Path, fps: float = 15.0, slowdown: f
 # ----------------------------------------------------------------------------------------------
 # Exudyn's renderer
 
-def pose_model(model, angles, t: float = 0.0, shortening: Mapping[str, float] | None = None) -> None:
-    """Put ``model``'s state (current and visualization: what Exudyn's renderer draws) at joint angles
-    ``angles`` (MCP, PIP, DIP) [rad], time ``t`` [s] and rope-end shortening [m] per tendon (0 if None).
-    For pictures of a model that is not simulated further."""
-    import exudyn as exu
-
-    mbs = model.mbs
-    q = np.array(mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Initial))
-    poses = segment_poses(model.params, _angles_rad(angles))
-    for s in SEGMENTS[1:]:
-        ref = mbs.GetNodeParameter(model.nodes[s], "referenceCoordinates")
-        com = to_world(poses[s], (model.params.segment.phalanx(s).com, 0.0))
-        i = mbs.GetNodeODE2Index(model.nodes[s])
-        q[i:i + 3] = [com[0] - ref[0], com[1] - ref[1], poses[s][1] - ref[2]]
-    for tn in TENDONS:
-        q[mbs.GetNodeODE2Index(model.rope_nodes[tn])] = (shortening or {}).get(tn, 0.0)
-    for config in (exu.ConfigurationType.Current, exu.ConfigurationType.Visualization):
-        mbs.systemData.SetODE2Coordinates(q.tolist(), configuration=config)
-        mbs.systemData.SetTime(t, configurationType=config)
-
-
 def _renderer_settings(model, size: tuple[int, int]) -> None:
     vs = model.SC.visualizationSettings
     vs.view0.window.renderWindowSize = [int(size[0]), int(size[1])]
@@ -341,7 +320,7 @@ def _posed_model(result: Result, t: float | None):
     # a picture only: the reeving ropes, which Exudyn's renderer draws (the moment-arm element has no geometry)
     model = build_model(with_overrides(result.params, {"simulation.rope_model": "reeving"}))
     shortening = {tn: result.at(f"shortening_{tn}", t_run) for tn in TENDONS if f"shortening_{tn}" in result.signals}
-    pose_model(model, angles_at(result, t_run), t_run, shortening)
+    model.set_posture(_angles_rad(angles_at(result, t_run)), t_run, shortening)
     return model
 
 
