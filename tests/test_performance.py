@@ -171,6 +171,10 @@ def test_sweep_rows_are_the_runs_and_parallel_equals_serial():
 def test_sweep_rejects_an_invalid_point_before_running():
     with pytest.raises(ParameterError, match=r"sweep point 1 .*tendon\.FDS\.speed = -0\.1: out of range"):
         sweep([{"tendon.FDS.speed": 0.03}, {"tendon.FDS.speed": -0.1}], "fig6-passive")
+    # valid values that the model build refuses in combination (the moment-arm ropes without a PIP sheave)
+    with pytest.raises(ParameterError, match=r"sweep point 1 .*simulation\.rope_model = 'moment_arm'"):
+        sweep([{"routing.pulleys.proximal": True}, {"routing.pulleys.proximal": False}], "fig6-passive",
+              overrides={"simulation.rope_model": "moment_arm"})
 
 
 def test_cli_sweep_writes_table_json_and_plot(tmp_path, capsys):

@@ -222,6 +222,7 @@ def sweep(design: Sequence[Mapping[str, Any]], scenario: str = "fig6-passive", p
     bar on stderr. Raises :class:`ParameterError` (listing the point) before running if a point is invalid."""
     from exudyn.processing import ParameterVariation
 
+    from .model import build_problems
     from .simulate import scenario_params
 
     design = [dict(p) for p in design]
@@ -233,9 +234,12 @@ def sweep(design: Sequence[Mapping[str, Any]], scenario: str = "fig6-passive", p
     overrides = dict(overrides or {})
     for i, point in enumerate(design):
         try:
-            scenario_params(scenario, base, {**overrides, **point})
+            problems = build_problems(scenario_params(scenario, base, {**overrides, **point}))
         except ParameterError as exc:
-            raise ParameterError([f"sweep point {i} {point}: {p}" for p in exc.problems]) from None
+            problems = exc.problems
+        if problems:
+            # every point the model would refuse, before any runs (a worker reports only simulation faults)
+            raise ParameterError([f"sweep point {i} {point}: {p}" for p in problems])
     keys = list(dict.fromkeys(k for p in design for k in p))
     data = {"scenario": scenario, "base": base, "overrides": overrides, "design": design}
     backend = "mpi" if mpi else ("multiprocessing" if workers > 1 else "serial")
