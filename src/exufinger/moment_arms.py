@@ -128,13 +128,12 @@ def table(params: Params, n: int = 17) -> dict[str, Any]:
 
 def plot(data: dict[str, Any], path: str | Path, title: str = "") -> Path:
     """One panel per tendon and joint: the model's arm over the range and the literature values (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # a Figure without pyplot: no backend is chosen or changed for the caller
+    from matplotlib.figure import Figure
 
     pairs = [(t, j) for t in TENDONS for j in TENDON_JOINTS[t]]
-    fig, axes = plt.subplots(1, len(pairs), figsize=(3.0 * len(pairs), 3.4), sharey=True)
+    fig = Figure(figsize=(3.0 * len(pairs), 3.4))
+    axes = fig.subplots(1, len(pairs), sharey=True)
     angles = data["angles_deg"]
     colors = {"Ketchum": "tab:green", "An": "tab:purple", "MuJoCo": "tab:orange"}
     for ax, (tendon, joint) in zip(axes, pairs):
@@ -159,10 +158,7 @@ def plot(data: dict[str, Any], path: str | Path, title: str = "") -> Path:
     fig.legend(unique.values(), unique.keys(), loc="lower center", ncol=5, fontsize=8, frameon=False)
     fig.suptitle(title or "Tendon moment arms", fontsize=11)
     fig.tight_layout(rect=(0, 0.1, 1, 1))
-    try:
-        return save_figure(fig, path, dpi=110)
-    finally:
-        plt.close(fig)
+    return save_figure(fig, path, dpi=110)
 
 
 def add_commands(sub, common) -> None:

@@ -152,15 +152,14 @@ class SweepResult:
 
     def plot(self, path: str | Path) -> Path:
         """Net change of each joint [deg] against each varied key (one panel per key), as PNG."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        # a Figure without pyplot: no backend is chosen or changed for the caller
+        from matplotlib.figure import Figure
 
         keys = self.keys or ["index"]
         ncols = min(4, len(keys))
         nrows = math.ceil(len(keys) / ncols)
-        fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.2 * nrows), squeeze=False)
+        fig = Figure(figsize=(4.2 * ncols, 3.2 * nrows))
+        axes = fig.subplots(nrows, ncols, squeeze=False)
         for ax in axes.flat[len(keys):]:
             ax.set_visible(False)
         for ax, key in zip(axes.flat, keys):
@@ -175,10 +174,7 @@ class SweepResult:
         axes.flat[0].legend(fontsize=8)
         fig.suptitle(f"exufinger sweep: {self.scenario} ({len(self.rows)} runs)", fontsize=10)
         fig.tight_layout()
-        try:
-            return save_figure(fig, path, dpi=120)
-        finally:
-            plt.close(fig)
+        return save_figure(fig, path, dpi=120)
 
     def write(self, out: str | Path) -> list[Path]:
         """``out``/sweep.csv, sweep.json and sweep.png."""

@@ -6,11 +6,11 @@ guides, wrapping a joint sheave only where it touches it. (Exudyn's reeving syst
 around each concentric sheave the long way, which gives the constant moment arm; its renderer shows
 those loops.) Removed pulleys stay visible as grey crosses and dashed circles.
 
-The same module holds the reeving geometry as Exudyn computes it (:func:`reeving`), which the
-simulation uses to stop, with a clear message, a posture its sheaves cannot wrap.
+The reeving geometry as Exudyn computes it and the routing monitor, which stops a posture the sheaves
+cannot wrap, live in :mod:`exufinger.routing`.
 
-matplotlib is imported inside the drawing functions, so that the simulation path (which imports this
-module for :class:`RoutingMonitor`) neither pays for it nor fixes its backend.
+matplotlib is imported inside the drawing functions, so that importing this module neither pays for it
+nor fixes its backend.
 """
 
 from __future__ import annotations
@@ -263,8 +263,7 @@ def animate(result: Result, out_path: str | Path, fps: float = 15.0, slowdown: f
         raise ValueError(f"fps = {fps!r} and slowdown = {slowdown!r} must be positive finite numbers")
     writer = animation_writer(out_path, fps)
     times = frame_times(result, fps, slowdown)
-    theta = {j: result[f"theta_{j}"] for j in JOINTS}
-    slack = {t: result[f"slack_{t}"] for t in TENDONS if f"slack_{t}" in result.signals}
+    slack = [t for t in TENDONS if f"slack_{t}" in result.signals]
 
     fig, (ax_f, ax_a) = plt.subplots(1, 2, figsize=(10, 4.4), gridspec_kw={"width_ratios": [1.25, 1]})
     finger = _PostureArtists(ax_f, result.params, _removed_elements(result.params))
@@ -278,8 +277,8 @@ def animate(result: Result, out_path: str | Path, fps: float = 15.0, slowdown: f
 
     def frame(k: int) -> None:
         t = float(times[k])
-        angles = np.array([np.interp(t, result.time, theta[j]) for j in JOINTS])
-        finger.update(angles, {tn: bool(np.interp(t, result.time, s) > 0.5) for tn, s in slack.items()})
+        angles = angles_at(result, t)
+        finger.update(angles, {tn: result.at(f"slack_{tn}", t) > 0.5 for tn in slack})
         stamp.set_text(f"t = {t:.3f} s")
         readout.set_text("   ".join(f"{j} {math.degrees(a):5.1f}°" for j, a in zip(JOINTS, angles)))
         cursor.set_xdata([t, t])
