@@ -26,17 +26,17 @@ from exudyn.itemInterface import ObjectConnectorTorsionalSpringDamper, VObjectCo
 import exufinger as ef
 from exufinger.passive import horner
 
-VARIANTS = ("python", "symbolic", "symbolic_moment_arm", "floor")
+VARIANT_OVERRIDES: dict[str, dict[str, Any]] = {
+    "python": {"simulation.user_functions": "python"},
+    "symbolic": {"simulation.user_functions": "symbolic"},
+    "symbolic_moment_arm": {"simulation.user_functions": "symbolic", "simulation.rope_model": "moment_arm"},
+    "floor": {"simulation.user_functions": "symbolic", "passive.enabled": False},  # + add_linear_springs
+}
+VARIANTS = tuple(VARIANT_OVERRIDES)
 
 
 def variant_params(variant: str, base: ef.Params) -> ef.Params:
-    if variant == "python":
-        return ef.with_overrides(base, {"simulation.user_functions": "python"})
-    if variant == "symbolic":
-        return ef.with_overrides(base, {"simulation.user_functions": "symbolic"})
-    if variant == "symbolic_moment_arm":
-        return ef.with_overrides(base, {"simulation.user_functions": "symbolic", "simulation.rope_model": "moment_arm"})
-    return ef.with_overrides(base, {"simulation.user_functions": "symbolic", "passive.enabled": False})
+    return ef.with_overrides(base, VARIANT_OVERRIDES[variant])
 
 
 def add_linear_springs(model: ef.FingerModel, passive_of: ef.Params) -> None:
@@ -67,7 +67,7 @@ def step_once(variant: str, base: ef.Params, t_span: float) -> dict[str, Any]:
         stepper.advance(k * dt_out)
     wall = time.perf_counter() - t0
     it = stepper.solver.it
-    n_steps = int(round(stepper.t / params.simulation.step))
+    n_steps = stepper.steps
     out = {"wall_s": wall, "steps": n_steps, "us_per_step": 1e6 * wall / n_steps,
            "newton_iterations_per_step": it.newtonStepsCount / n_steps, "jacobians": int(it.newtonJacobiCount),
            "final_deg": [round(math.degrees(v), 3) for v in model.joint_state()[0]]}
