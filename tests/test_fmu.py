@@ -165,7 +165,7 @@ def test_force_drive_reaches_the_posture_of_the_library_force_run(fmus):
     slave.close()
     assert np.abs(np.degrees(rows[-1, :3]) - same_numerics).max() < 1e-6
     # the FMU's numerics (adaptive steps, symbolic, Newton 1e-5, moment-arm ropes) against the library's: 6.1e-6 deg measured
-    assert np.abs(np.degrees(rows[-1, :3]) - library).max() < 0.01
+    assert np.abs(np.degrees(rows[-1, :3]) - library).max() < 1e-4
     assert library[1] - ef.default_params().initial.PIP_deg > 10
     np.testing.assert_allclose(rows[-1, 3:], [forces["FDS"], forces["FDP"]], rtol=1e-2)
 

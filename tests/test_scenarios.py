@@ -48,8 +48,7 @@ def test_taut_rope_follows_prescribed_shortening(name, run_cache):
         settled = np.array([taut[max(0, k - settle): k + 1].all() and k >= settle for k in range(len(taut))])
         gap = r[f"shortening_{t}"] - p.tendon.get(t).slack - r[f"excursion_{t}"]
         stretch = r[f"tension_{t}"] * r[f"path_length_{t}"] / p.rope.axial_stiffness
-        if name != "fig5-no-passive":   # without passive torque the ropes go slack and taut again
-            assert settled.sum() >= 20
+        assert settled.sum() >= 20   # fig5 (ropes slack and taut again without passive torque): 70 FDS, 251 FDP
         assert np.all(np.abs(gap[settled] - stretch[settled]) < 1e-6), np.abs(gap[settled] - stretch[settled]).max()
         slack = r[f"tension_{t}"] <= 0
         assert np.all(gap[slack] <= 1e-7)
