@@ -2,7 +2,10 @@
 (shared by tests/test_fmu.py and tests/test_fmu_errors.py)."""
 
 import shutil
+import tempfile
+import zipfile
 from ctypes import byref
+from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -12,9 +15,36 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2Ca
 from fmpy.fmi3 import FMU3Slave
 from fmpy.logging import addLoggerProxy
 
+from exufinger.fmu_tools import PARAMS_RESOURCE
+from exufinger.params import Params, load_params
+
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 DT = 1e-3
 """Communication step [s] of :meth:`Slave.advance`."""
+VERSIONS = (2, 3)
+"""FMI versions the finger FMU is built for (the session fixture ``fmus`` of conftest.py)."""
+
+
+def repack(src, dst, edit_description=None, edit_params=None):
+    """A copy of the FMU ``src`` at ``dst`` with its model description and packed parameter file edited
+    (each ``edit`` takes and returns the text)."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml" and edit_description:
+                data = edit_description(data.decode()).encode()
+            if item.filename == f"resources/{PARAMS_RESOURCE}" and edit_params:
+                data = edit_params(data.decode()).encode()
+            zout.writestr(item, data)
+    return dst
+
+
+def packed_params(path) -> Params:
+    """The parameter set packed in the FMU at ``path``."""
+    with zipfile.ZipFile(path) as z, tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / "p.toml"
+        f.write_text(z.read(f"resources/{PARAMS_RESOURCE}").decode())
+        return load_params(f)
 
 
 class Slave:

@@ -10,7 +10,6 @@ import stat
 import subprocess
 import sys
 import sysconfig
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -19,27 +18,19 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 import exufinger as ef
-from fmi_slave import Slave
+from fmi_slave import DT, VERSIONS, Slave, packed_params, repack
 from exufinger.cli import main
 from exufinger.cosim import FMU_NUMERICS, fmu_default_params, fmu_variables
-from exufinger.fmu_tools import PARAMS_RESOURCE, build_fmu, check_fmu
+from exufinger.fmu_tools import check_fmu
 from exufinger.params import to_toml
 
 ROOT = Path(__file__).resolve().parents[1]
-DT = 1e-3
-VERSIONS = (2, 3)
 NO_RAMP = {"tendon.FDS.speed": 0.0, "tendon.FDP.speed": 0.0}
 
 
 @pytest.fixture(scope="session")
-def fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmu")
-    return {v: build_fmu(out, fmi=v) for v in VERSIONS}
-
-
-@pytest.fixture(scope="session")
-def fig6():
-    return ef.simulate("fig6-passive")
+def fig6(run_cache):
+    return run_cache("fig6-passive")
 
 
 def angles_deg(result, names=("theta_MCP", "theta_PIP", "theta_DIP")):
@@ -88,13 +79,8 @@ def test_fmu_check_command_passes_a_good_fmu(fmus, fmi, capsys):
 
 
 def test_fmu_check_command_fails_on_problems(fmus, tmp_path, capsys):
-    broken = tmp_path / "broken.fmu"
-    with zipfile.ZipFile(fmus[2]) as zin, zipfile.ZipFile(broken, "w") as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = re.sub(rb"<UnitDefinitions>.*?</UnitDefinitions>", b"", data, flags=re.S)
-            zout.writestr(item, data)
+    broken = repack(fmus[2], tmp_path / "broken.fmu",
+                    edit_description=lambda xml: re.sub(r"<UnitDefinitions>.*?</UnitDefinitions>", "", xml, flags=re.S))
     assert check_fmu(broken) and all("fmpy validate" in p for p in check_fmu(broken))
     assert main(["fmu", "check", str(broken)]) == 1
     assert "is not defined" in capsys.readouterr().out
@@ -108,18 +94,14 @@ def test_fmu_build_command_packs_the_chosen_parameters(tmp_path, capsys):
     md = read_model_description(str(out))
     start = {v.name: v.start for v in md.modelVariables}
     assert float(start["initial.PIP_deg"]) == 20.0
-    with zipfile.ZipFile(out) as z:
-        packed = z.read(f"resources/{PARAMS_RESOURCE}").decode()
-    (tmp_path / "p.toml").write_text(packed)  # a complete parameter set of the model
-    # without --params: the packaged defaults with the FMU's numerics, then --set
-    assert ef.load_params(tmp_path / "p.toml") == ef.with_overrides(fmu_default_params(), {"initial.PIP_deg": 20.0})
+    # the packed file is a complete parameter set of the model; without --params: the packaged defaults
+    # with the FMU's numerics, then --set
+    assert packed_params(out) == ef.with_overrides(fmu_default_params(), {"initial.PIP_deg": 20.0})
     assert fmu_default_params() == ef.with_overrides(ef.default_params(), FMU_NUMERICS)
     # with --params: that file as it is
     (tmp_path / "lib.toml").write_text(to_toml(ef.default_params()))
     assert main(["fmu", "build", "--out", str(tmp_path / "lib.fmu"), "--params", str(tmp_path / "lib.toml")]) == 0
-    with zipfile.ZipFile(tmp_path / "lib.fmu") as z:
-        (tmp_path / "q.toml").write_text(z.read(f"resources/{PARAMS_RESOURCE}").decode())
-    assert ef.load_params(tmp_path / "q.toml") == ef.default_params()
+    assert packed_params(tmp_path / "lib.fmu") == ef.default_params()
 
 
 # ----------------------------------------------------------------------------------------------

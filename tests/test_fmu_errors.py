@@ -8,19 +8,10 @@ raises FMICallException for a status above warning."""
 import math
 
 import pytest
-from fmi_slave import DISCARD, ERROR, OK, WARNING, Slave
+from fmi_slave import DISCARD, ERROR, OK, VERSIONS, WARNING, Slave, packed_params, repack
 
-from exufinger.fmu_tools import build_fmu
-
-VERSIONS = (2, 3)
 FAILED_STEP = {2: DISCARD, 3: ERROR}
 """The status of a doStep that did not complete: pythonfmu's FMI 2 doStep knows only OK and Discard."""
-
-
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmu-errors")
-    return {v: build_fmu(out, fmi=v) for v in VERSIONS}
 
 
 @pytest.fixture(params=VERSIONS)
@@ -138,24 +129,6 @@ def test_a_communication_step_too_large_for_the_model_is_an_error(slave):
 # ----------------------------------------------------------------------------------------------
 # FMUs packed by another exufinger
 
-def repack(src, dst, edit_description=None, edit_params=None):
-    """A copy of the FMU ``src`` at ``dst`` with its model description and packed parameter file edited
-    (each ``edit`` takes and returns the text)."""
-    import zipfile
-
-    from exufinger.fmu_tools import PARAMS_RESOURCE
-
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml" and edit_description:
-                data = edit_description(data.decode()).encode()
-            if item.filename == f"resources/{PARAMS_RESOURCE}" and edit_params:
-                data = edit_params(data.decode()).encode()
-            zout.writestr(item, data)
-    return dst
-
-
 @pytest.mark.parametrize("fmi", VERSIONS)
 def test_an_fmu_whose_variables_differ_refuses_to_step(fmus, tmp_path, fmi):
     other = repack(fmus[fmi], tmp_path / "other.fmu",
@@ -200,7 +173,7 @@ def test_an_fmu_built_before_the_step_control_keys_runs_as_it_did(fmus, tmp_path
     assert not errors(s.messages())
     s.close()
     packed = ef.with_overrides(ef.default_params(), {"simulation.user_functions": "symbolic"})  # as packed, old keys
-    assert load_params_from_fmu(old).simulation == packed.simulation
+    assert packed_params(old).simulation == packed.simulation
     model = ef.build_model(packed)
     stepper = ef.Stepper(model)
     for k in range(1, 101):
@@ -209,15 +182,3 @@ def test_an_fmu_built_before_the_step_control_keys_runs_as_it_did(fmus, tmp_path
     assert np.abs(np.degrees(rows[-1, :3] - model.joint_state()[0])).max() < 1e-9
 
 
-def load_params_from_fmu(path):
-    import tempfile
-    import zipfile
-    from pathlib import Path
-
-    from exufinger.fmu_tools import PARAMS_RESOURCE
-    from exufinger.params import load_params
-
-    with zipfile.ZipFile(path) as z, tempfile.TemporaryDirectory() as tmp:
-        f = Path(tmp) / "p.toml"
-        f.write_text(z.read(f"resources/{PARAMS_RESOURCE}").decode())
-        return load_params(f)

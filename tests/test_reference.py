@@ -115,17 +115,14 @@ def test_tensions_and_path_lengths_agree_with_reference(name, runs):
         assert df < 0.02 * res[f"tension_{t}"].max() + 1e-3
 
 
-def test_exudyn_converges_to_reference_as_step_halves(export):
+def test_exudyn_converges_to_reference_as_step_halves(export, runs):
     """Whatever difference remains is Exudyn's time-discretisation error: halving its step shrinks it."""
     from exufinger.params import with_overrides
 
-    data = export("fig5-no-passive")   # no passive torque: the run most sensitive to the rope take-up
-    ref = reference.simulate(data)
-    params = from_dict(data["params"])
-    errors = []
-    for step in (params.simulation.step, params.simulation.step / 2):
-        res = ef.run_params(with_overrides(params, {"simulation.step": step}))
-        errors.append(angle_difference_deg(ref, res).max())
+    ref, res = runs("fig5-no-passive")   # no passive torque: the run most sensitive to the rope take-up
+    params = from_dict(export("fig5-no-passive")["params"])
+    half = ef.run_params(with_overrides(params, {"simulation.step": params.simulation.step / 2}))
+    errors = [angle_difference_deg(ref, res).max(), angle_difference_deg(ref, half).max()]
     print(f"\nfig5-no-passive: max |reference - Exudyn| {errors[0]:.4f} deg at the default step, "
           f"{errors[1]:.4f} deg at half of it")
     if errors[0] > 0.01:

@@ -21,8 +21,8 @@ def angles_deg(result):
 
 
 @pytest.mark.parametrize("name", scenarios.names())
-def test_adaptive_steps_follow_the_fixed_step_run(name):
-    fixed = ef.simulate(name)
+def test_adaptive_steps_follow_the_fixed_step_run(name, run_cache):
+    fixed = run_cache(name)
     adaptive = ef.simulate(name, overrides=ADAPTIVE)
     # the stop rule fires on the same sample, and the joint angles agree on every sample
     assert adaptive.stop_reason == fixed.stop_reason
@@ -69,8 +69,8 @@ def test_adaptive_steps_refine_the_transients_and_coarsen_later():
     assert 0 < stepper.error < 1e-4  # the local error estimate [rad] of the last chunk
 
 
-def test_step_tolerance_sets_the_accuracy():
-    fixed = angles_deg(ef.simulate("fig6-passive"))
+def test_step_tolerance_sets_the_accuracy(run_cache):
+    fixed = angles_deg(run_cache("fig6-passive"))
     devs = []
     for tol in (1e-4, 1e-6):
         r = ef.simulate("fig6-passive", overrides={**ADAPTIVE, "simulation.step_tolerance": tol})
@@ -98,11 +98,11 @@ def test_jacobian_reuse_saves_jacobians_and_keeps_the_results():
     assert runs[True][1] < 0.6 * runs[False][1]  # ... against 305 with reuse
 
 
-def test_fmu_numerics_cost_per_communication_step_and_accuracy():
+def test_fmu_numerics_cost_per_communication_step_and_accuracy(run_cache):
     """The FMU's defaults over the Fig. 6 run at 1 ms communication steps: integration steps and Newton
     Jacobians per communication step (deterministic counts, the solver's main costs), and the end posture
     against the library's fixed 0.1 ms steps."""
-    lib = ef.simulate("fig6-passive")
+    lib = run_cache("fig6-passive")
     cosim = FingerCoSim(fmu_default_params())
     n = 0
     while not cosim.stop_reached:
@@ -195,10 +195,10 @@ def test_fmu_numerics_follow_force_steps():
     assert np.abs(fmu - library).max() < 0.05  # measured 0.023 deg
 
 
-def test_fmu_numerics_with_irregular_communication_steps():
+def test_fmu_numerics_with_irregular_communication_steps(run_cache):
     """Communication steps of 0.3 to 3 ms in a random order: the adaptive steps follow each one (a new
     step size means a new Jacobian) and the run stays on the library's trajectory."""
-    lib = ef.simulate("fig6-passive")
+    lib = run_cache("fig6-passive")
     cosim = FingerCoSim(fmu_default_params())
     rng = np.random.default_rng(3)
     devs = []
