@@ -19,6 +19,7 @@ from fmpy.validation import validate_fmu
 
 import exufinger as ef
 from fmi_slave import DT, VERSIONS, Slave, packed_params, repack
+from helpers import angles_deg
 from exufinger.cli import main
 from exufinger.cosim import FMU_NUMERICS, fmu_default_params, fmu_variables
 from exufinger.fmu_tools import check_fmu
@@ -33,12 +34,9 @@ def fig6(run_cache):
     return run_cache("fig6-passive")
 
 
-def angles_deg(result, names=("theta_MCP", "theta_PIP", "theta_DIP")):
+def fmpy_angles_deg(result, names=("theta_MCP", "theta_PIP", "theta_DIP")):
+    """Joint angles [deg] of an fmpy result (radians), one row per sample."""
     return np.degrees(np.column_stack([result[n] for n in names]))
-
-
-def library_angles_deg(lib):
-    return np.column_stack([lib[f"theta_{j}_deg"] for j in ef.JOINTS])
 
 
 def ramp_input(lib):
@@ -112,7 +110,7 @@ def test_fig6_ramp_input_matches_the_library_run(fmus, fig6, fmi):
     r = simulate_fmu(str(fmus[fmi]), stop_time=fig6.t_stop, output_interval=DT, input=ramp_input(fig6),
                      start_values={**NO_RAMP, "stop_at_angle": False})
     np.testing.assert_allclose(r["time"], fig6.time, atol=1e-12)
-    deviation = np.abs(angles_deg(r) - library_angles_deg(fig6)).max()
+    deviation = np.abs(fmpy_angles_deg(r) - angles_deg(fig6)).max()
     assert deviation < 0.2, deviation
     assert math.degrees(r["theta_PIP"][-1] - r["theta_PIP"][0]) > 30  # the whole Fig. 6 flexion
 
@@ -122,7 +120,7 @@ def test_default_experiment_is_fig6_and_ends_at_its_stop_rule(fmus, fig6, fmi):
     r = simulate_fmu(str(fmus[fmi]), output_interval=DT)
     time, first = np.unique(r["time"], return_index=True)  # FMI 2: fmpy samples the last point twice
     np.testing.assert_allclose(time, fig6.time, atol=1e-12)
-    assert np.abs(angles_deg(r[first]) - library_angles_deg(fig6)).max() < 0.2
+    assert np.abs(fmpy_angles_deg(r[first]) - angles_deg(fig6)).max() < 0.2
 
 
 def library_force_run(params, forces, n):
@@ -240,7 +238,7 @@ def test_ecos_python_api_gives_the_fmpy_result(fmus, fmi):
     np.testing.assert_allclose(rows[:, 0], ref["time"][1:], atol=1e-12)
     # the masters' communication times differ by rounding (ecos accumulates t += dt, up to 1e-12 s); the stiff,
     # heavily damped rope (DA/EA = 3 ms) amplifies that to about 2e-9 deg
-    assert np.abs(np.degrees(rows[:, 1:]) - angles_deg(ref)[1:]).max() < 1e-7
+    assert np.abs(np.degrees(rows[:, 1:]) - fmpy_angles_deg(ref)[1:]).max() < 1e-7
 
 
 def ecos_command(tmp_path):

@@ -10,13 +10,12 @@ import os
 import subprocess
 import sys
 
-import numpy as np
 import pytest
+from helpers import hyperextension_limit_deg
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import exufinger as ef
-from exufinger import routing
 from exufinger.cli import main
 from exufinger.params import TENDON_JOINTS, ParameterError, to_dict, to_toml, with_overrides
 from exufinger.result import write_atomic
@@ -286,20 +285,9 @@ def test_os_errors_while_writing_are_one_line(tmp_path, monkeypatch):
 # ----------------------------------------------------------------------------------------------
 # simulation faults
 
-def _hyperextension_limit_deg(params, joint="MCP"):
-    """The joint angle [deg] at which the first tendon's sheave wrap there reaches the upper limit."""
-    i = ef.JOINTS.index(joint)
-    wrap0 = max(routing.reeving(params, t, np.zeros(3)).wraps[joint] for t in ef.TENDONS if joint in TENDON_JOINTS[t])
-    limit = math.degrees(wrap0 - routing.WRAP_RANGE[1])
-    angles = np.zeros(3)
-    angles[i] = math.radians(limit + 0.01)
-    assert routing.RoutingMonitor(params).check(angles) is None  # just inside
-    return limit
-
-
 def test_initial_posture_outside_the_routing_range():
     p = ef.scenario_params("fig6-passive")
-    start = _hyperextension_limit_deg(p, "PIP") - 5.0
+    start = hyperextension_limit_deg(p, "PIP") - 5.0
     with pytest.raises(ef.SimulationError) as info:
         ef.simulate("fig6-passive", initial__PIP_deg=start)
     e = info.value
@@ -311,7 +299,7 @@ def test_hyperextension_during_a_run_stops_with_the_joint_and_a_partial_result()
     """Without passive torques the MCP extends a few degrees first (Fig. 5): started just inside the
     routing's range, it leaves it during the run."""
     p = ef.scenario_params("fig5-no-passive")
-    limit = _hyperextension_limit_deg(p, "MCP")
+    limit = hyperextension_limit_deg(p, "MCP")
     with pytest.raises(ef.SimulationError) as info:
         ef.simulate("fig5-no-passive", initial__MCP_deg=limit + 2.0)
     e = info.value

@@ -2,16 +2,16 @@
 systems: the geometry it rests on, its force law, and the trajectories of every scenario it can run."""
 
 import itertools
-import math
 
 import numpy as np
 import pytest
+from helpers import force_steps, hyperextension_limit_deg
 
 import exufinger as ef
 import reference
 from exufinger import routing, scenarios
 from exufinger.cli import main
-from exufinger.cosim import FingerCoSim, FmuCore, FmuError
+from exufinger.cosim import FmuCore, FmuError
 from exufinger.params import SEGMENTS, ParameterError
 from exufinger.ropes import MomentArmRopes, rope_force, rope_model_problems
 
@@ -171,16 +171,8 @@ def test_force_drive_follows_the_reeving_systems():
     """Commanded tensions (the drive coordinate free, pulled by a load): both rope elements agree."""
 
     def run(rope_model):
-        cosim = FingerCoSim(ef.with_overrides(ef.default_params(), {"simulation.rope_model": rope_model}), drive="force")
-        out = []
-        for k in range(300):
-            t = k * 1e-3
-            cosim.set_input("force_FDS", 0.8 if t >= 0.1 else 0.2)
-            cosim.set_input("force_FDP", 0.6)
-            cosim.do_step(t, 1e-3)
-            out.append([math.degrees(cosim.outputs[f"theta_{j}"]) for j in ef.JOINTS]
-                       + [cosim.outputs[f"tension_{t}"] for t in ef.TENDONS])
-        return np.array(out)
+        params = ef.with_overrides(ef.default_params(), {"simulation.rope_model": rope_model})
+        return force_steps(params, 300, lambda t: {"FDS": 0.8 if t >= 0.1 else 0.2, "FDP": 0.6})
 
     reeving, arm = run("reeving"), run("moment_arm")
     assert reeving[-1, 1] - reeving[0, 1] > 5  # the tensions flexed the finger
@@ -191,9 +183,7 @@ def test_force_drive_follows_the_reeving_systems():
 def test_leaving_the_routing_range_is_the_same_fault():
     """Past the wrap range the linear length no longer holds; the routing monitor stops both rope
     elements at the same sample with the same message (cf. tests/test_robustness.py)."""
-    p = ef.scenario_params("fig5-no-passive")
-    wrap0 = max(routing.reeving(p, t, np.zeros(3)).wraps["MCP"] for t in ef.TENDONS)
-    start = math.degrees(wrap0 - routing.WRAP_RANGE[1]) + 2.0
+    start = hyperextension_limit_deg(ef.scenario_params("fig5-no-passive"), "MCP") + 2.0
     errors = []
     for overrides in ({}, MOMENT_ARM):
         with pytest.raises(ef.SimulationError) as info:

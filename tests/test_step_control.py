@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import angles_deg, force_steps
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -14,10 +15,6 @@ from exufinger.cosim import FMU_NUMERICS, FingerCoSim, fmu_default_params
 from exufinger.ropes import rope_model_problems
 
 ADAPTIVE = {"simulation.step_control": "adaptive"}
-
-
-def angles_deg(result):
-    return np.column_stack([result[f"theta_{j}_deg"] for j in ef.JOINTS])
 
 
 @pytest.mark.parametrize("name", scenarios.names())
@@ -180,15 +177,8 @@ def test_fmu_numerics_follow_force_steps():
     across a jump is taken at the current size; the trajectory still follows the library numerics."""
 
     def run(params):
-        cosim = FingerCoSim(params, drive="force")
-        angles = []
-        for k in range(400):
-            t = k * 1e-3
-            cosim.set_input("force_FDS", 0.8 if t >= 0.1 else 0.2)
-            cosim.set_input("force_FDP", 0.6 if t >= 0.15 else 0.1)
-            cosim.do_step(t, 1e-3)
-            angles.append(np.degrees([cosim.outputs[f"theta_{j}"] for j in ef.JOINTS]))
-        return np.array(angles)
+        forces = lambda t: {"FDS": 0.8 if t >= 0.1 else 0.2, "FDP": 0.6 if t >= 0.15 else 0.1}  # noqa: E731
+        return force_steps(params, 400, forces)[:, :3]
 
     library, fmu = run(ef.default_params()), run(fmu_default_params())
     assert library[-1, 1] - library[99, 1] > 5  # the steps flexed the finger

@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib import animation  # noqa: E402
+from helpers import hyperextension_limit_deg  # noqa: E402
 from PIL import Image  # noqa: E402
 
 import exufinger as ef  # noqa: E402
@@ -66,11 +67,9 @@ def test_sheave_wrap_falls_one_degree_per_degree_of_flexion():
 
 def test_routing_monitor_flags_leaving_and_skipping():
     p = ef.default_params()
-    lo, hi = routing.WRAP_RANGE
     mon = routing.RoutingMonitor(p)
     assert mon.check(np.radians(p.initial.angles_deg())) is None
-    wrap0 = max(routing.reeving(p, t, np.zeros(3)).wraps["MCP"] for t in ef.TENDONS)
-    limit = -(hi - wrap0)  # MCP angle [rad] at which the larger MCP wrap reaches the upper limit
+    limit = math.radians(hyperextension_limit_deg(p))  # MCP angle [rad] at which the larger MCP wrap reaches the upper limit
     where, text = routing.RoutingMonitor(p).check(np.array([limit - 0.01, 0.0, 0.0]))
     assert where.endswith("/MCP") and "MCP sheave" in text and "hyperextension" in text
     # beyond the 2*pi wrap-around the arc is small again: a jump between two checks is caught

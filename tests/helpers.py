@@ -1,0 +1,43 @@
+"""Small pieces shared by several test modules."""
+
+import math
+
+import numpy as np
+
+import exufinger as ef
+from exufinger import routing
+from exufinger.cosim import FingerCoSim
+from exufinger.params import TENDON_JOINTS
+
+
+def angles_deg(result: ef.Result) -> np.ndarray:
+    """Joint angles (MCP, PIP, DIP) [deg] of a library result, one row per sample."""
+    return np.column_stack([result[f"theta_{j}_deg"] for j in ef.JOINTS])
+
+
+def hyperextension_limit_deg(params: ef.Params, joint: str = "MCP") -> float:
+    """The joint angle [deg] at which the first tendon's sheave wrap there reaches the upper limit of the
+    routing's range (checked: just inside it the routing monitor passes)."""
+    i = ef.JOINTS.index(joint)
+    wrap0 = max(routing.reeving(params, t, np.zeros(3)).wraps[joint] for t in ef.TENDONS if joint in TENDON_JOINTS[t])
+    limit = math.degrees(wrap0 - routing.WRAP_RANGE[1])
+    angles = np.zeros(3)
+    angles[i] = math.radians(limit + 0.01)
+    assert routing.RoutingMonitor(params).check(angles) is None  # just inside
+    return limit
+
+
+def force_steps(params: ef.Params, n: int, forces) -> np.ndarray:
+    """A :class:`FingerCoSim` in force drive over ``n`` communication steps of 1 ms, commanded
+    ``forces(t)`` -> {tendon: N} at each step start; per step the joint angles (MCP, PIP, DIP) [deg] and
+    the tensions (FDS, FDP) [N] after it."""
+    cosim = FingerCoSim(params, drive="force")
+    out = []
+    for k in range(n):
+        t = k * 1e-3
+        for tendon, f in forces(t).items():
+            cosim.set_input(f"force_{tendon}", f)
+        cosim.do_step(t, 1e-3)
+        out.append([math.degrees(cosim.outputs[f"theta_{j}"]) for j in ef.JOINTS]
+                   + [cosim.outputs[f"tension_{tn}"] for tn in ef.TENDONS])
+    return np.array(out)
