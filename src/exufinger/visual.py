@@ -19,7 +19,7 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -115,6 +115,30 @@ def _view_limits(params: Params) -> tuple[tuple[float, float], tuple[float, floa
     return (-back - 6.0, reach + 8.0), (-reach - 8.0, 0.45 * reach)
 
 
+def _element_artist(ax, el: PathElement, color: Any) -> Any:
+    """The artist of one path element: a sheave circle, the anchor's arrow (the pull, proximally), a guide
+    dot or the insertion diamond."""
+    from matplotlib.patches import Circle
+
+    if el.kind == "sheave":
+        return ax.add_patch(Circle((0.0, 0.0), MM * el.radius, fill=False, ec=color, lw=0.6, alpha=0.45, zorder=2))
+    if el.kind == "anchor":
+        return ax.annotate(
+            "", xy=(0.0, 0.0), xytext=(0.0, 0.0), zorder=5, arrowprops=dict(arrowstyle="-|>", color=color, lw=1.2)
+        )
+    guide = el.kind == "guide"
+    return ax.plot([], [], "o" if guide else "D", color=color, ms=3 if guide else 4, zorder=5)[0]
+
+
+def _removed_artist(ax, el: PathElement) -> Any:
+    """The artist of a removed pulley: a dashed circle for a sheave, a cross for a guide."""
+    from matplotlib.patches import Circle
+
+    if el.kind == "sheave":
+        return ax.add_patch(Circle((0.0, 0.0), MM * el.radius, fill=False, ec=REMOVED_COLOR, lw=0.8, ls="--", zorder=2))
+    return ax.plot([], [], "x", color=REMOVED_COLOR, ms=5, mew=1.2, zorder=5)[0]
+
+
 class _PostureArtists:
     """The matplotlib artists of one finger drawing, created once and moved by :meth:`update`."""
 
@@ -136,36 +160,9 @@ class _PostureArtists:
             color = TENDON_COLORS[t]
             self.ropes[t] = ax.plot([], [], color=color, lw=1.6, zorder=3)[0]
             for el in self.paths[t]:
-                if el.kind == "sheave":
-                    art = ax.add_patch(
-                        Circle((0.0, 0.0), MM * el.radius, fill=False, ec=color, lw=0.6, alpha=0.45, zorder=2)
-                    )
-                elif el.kind == "anchor":  # the arrow shows the pull, proximally
-                    art = ax.annotate(
-                        "",
-                        xy=(0.0, 0.0),
-                        xytext=(0.0, 0.0),
-                        zorder=5,
-                        arrowprops=dict(arrowstyle="-|>", color=color, lw=1.2),
-                    )
-                else:
-                    art = ax.plot(
-                        [],
-                        [],
-                        "o" if el.kind == "guide" else "D",
-                        color=color,
-                        ms=3 if el.kind == "guide" else 4,
-                        zorder=5,
-                    )[0]
-                self.elements.append((el.segment, el.position, art))
+                self.elements.append((el.segment, el.position, _element_artist(ax, el, color)))
             for el in removed.get(t, []):
-                if el.kind == "sheave":
-                    art = ax.add_patch(
-                        Circle((0.0, 0.0), MM * el.radius, fill=False, ec=REMOVED_COLOR, lw=0.8, ls="--", zorder=2)
-                    )
-                else:
-                    art = ax.plot([], [], "x", color=REMOVED_COLOR, ms=5, mew=1.2, zorder=5)[0]
-                self.elements.append((el.segment, el.position, art))
+                self.elements.append((el.segment, el.position, _removed_artist(ax, el)))
         handles = [Line2D([], [], color=TENDON_COLORS[t], lw=1.6, label=t) for t in TENDONS]
         if any(removed.values()):
             handles.append(Line2D([], [], color=REMOVED_COLOR, marker="x", ls="--", lw=0.8, label="removed pulley"))
@@ -283,6 +280,34 @@ def frame_times(result: Result, fps: float, slowdown: float) -> np.ndarray:
     return times
 
 
+def _animation_figure(result: Result, times: np.ndarray) -> tuple[Any, Callable[[int], None]]:
+    """The animation's figure (the finger left, the angle traces right) and the function that draws frame k
+    at ``times[k]`` [s]."""
+    import matplotlib.pyplot as plt
+
+    slack = [t for t in TENDONS if f"slack_{t}" in result.signals]
+    fig, (ax_f, ax_a) = plt.subplots(1, 2, figsize=(10, 4.4), gridspec_kw={"width_ratios": [1.25, 1]})
+    finger = _PostureArtists(ax_f, result.params, removed_elements(result.params))
+    stamp = ax_f.text(0.02, 0.98, "", transform=ax_f.transAxes, va="top", fontsize=10)
+    readout = ax_f.text(0.02, 0.91, "", transform=ax_f.transAxes, va="top", fontsize=8, family="monospace")
+    plot_angles(result, ax=ax_a)
+    ax_a.set_title(result.scenario, fontsize=10)
+    cursor = ax_a.axvline(times[0], color="0.4", lw=0.8)
+    dots = ax_a.plot([], [], "o", color="k", ms=4)[0]
+    fig.tight_layout()
+
+    def frame(k: int) -> None:
+        t = float(times[k])
+        angles = angles_at(result, t)
+        finger.update(angles, {tn: result.at(f"slack_{tn}", t) > 0.5 for tn in slack})
+        stamp.set_text(f"t = {t:.3f} s")
+        readout.set_text("   ".join(f"{j} {math.degrees(a):5.1f}°" for j, a in zip(JOINTS, angles)))
+        cursor.set_xdata([t, t])
+        dots.set_data([t] * 3, np.degrees(angles))
+
+    return fig, frame
+
+
 def animate(
     result: Result,
     out_path: str | Path,
@@ -306,27 +331,7 @@ def animate(
         raise ValueError(f"fps = {fps!r} and slowdown = {slowdown!r} must be positive finite numbers")
     writer = animation_writer(out_path, fps)
     times = frame_times(result, fps, slowdown)
-    slack = [t for t in TENDONS if f"slack_{t}" in result.signals]
-
-    fig, (ax_f, ax_a) = plt.subplots(1, 2, figsize=(10, 4.4), gridspec_kw={"width_ratios": [1.25, 1]})
-    finger = _PostureArtists(ax_f, result.params, removed_elements(result.params))
-    stamp = ax_f.text(0.02, 0.98, "", transform=ax_f.transAxes, va="top", fontsize=10)
-    readout = ax_f.text(0.02, 0.91, "", transform=ax_f.transAxes, va="top", fontsize=8, family="monospace")
-    plot_angles(result, ax=ax_a)
-    ax_a.set_title(result.scenario, fontsize=10)
-    cursor = ax_a.axvline(times[0], color="0.4", lw=0.8)
-    dots = ax_a.plot([], [], "o", color="k", ms=4)[0]
-    fig.tight_layout()
-
-    def frame(k: int) -> None:
-        t = float(times[k])
-        angles = angles_at(result, t)
-        finger.update(angles, {tn: result.at(f"slack_{tn}", t) > 0.5 for tn in slack})
-        stamp.set_text(f"t = {t:.3f} s")
-        readout.set_text("   ".join(f"{j} {math.degrees(a):5.1f}°" for j, a in zip(JOINTS, angles)))
-        cursor.set_xdata([t, t])
-        dots.set_data([t] * 3, np.degrees(angles))
-
+    fig, frame = _animation_figure(result, times)
     anim = FuncAnimation(fig, frame, frames=len(times), blit=False)
     bar = Progress(len(times), f"animate {result.scenario}", force=show_progress)
     try:

@@ -125,6 +125,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub: Any = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     common = common_parent()
 
+    _add_model_commands(sub, common)
+    for group in COMMAND_GROUPS:
+        group.add_commands(sub, common)
+    return parser
+
+
+def _add_model_commands(sub: Any, common: argparse.ArgumentParser) -> None:
+    """The subcommands on one scenario: list, run, params."""
     p = sub.add_parser(
         "list",
         help="list the scenarios (one per experiment of the paper)",
@@ -168,10 +176,6 @@ def build_parser() -> argparse.ArgumentParser:
     fmt.add_argument("--json", action="store_true", help="JSON with tendon paths (the default)")
     fmt.add_argument("--toml", action="store_true", help="TOML loadable with --params")
     p.set_defaults(func=cmd_params)
-
-    for group in COMMAND_GROUPS:
-        group.add_commands(sub, common)
-    return parser
 
 
 def _command_parser(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.ArgumentParser:

@@ -100,54 +100,37 @@ class FmuCore:
         """Set a parameter or input. Raises ValueError for a refused value; returns a warning message for
         an accepted value worth a warning (a force input turning negative, which acts as 0), else None."""
         var = self.variables[name]
-        warning = None
         if var.causality == "output":
             raise ValueError(f"{name} is an output")
         if var.causality == "input":
-            value = float(value)
-            problem = None
-            if not math.isfinite(value):
-                problem = "not finite"
-            elif name.startswith("force_") and value > MAX_TENSION_N:
-                problem = f"more than a tendon can carry (at most {MAX_TENSION_N:g} N)"
-            elif name.startswith("stimulation_") and value > MAX_STIMULATION_MA:
-                problem = f"more than the recruitment curve is meant for (at most {MAX_STIMULATION_MA:g} mA)"
-            if problem is not None:
-                message = (
-                    f"input {name} = {value!r}: {problem}; refused (it keeps {self.inputs[name]!r}), "
-                    f"and doStep is refused until {name} is set to an accepted value"
-                )
-                self.refused_inputs[name] = message
-                raise ValueError(message)
-            self.refused_inputs.pop(name, None)
-            if name.startswith("force_") and value < 0 <= self.inputs[name]:
-                warning = (
-                    f"input {name} = {value!r} N is negative: the force drive applies 0 N while it stays "
-                    f"negative (a rope cannot push)"
-                )
-            elif name.startswith("stimulation_") and value < 0 <= self.inputs[name]:
-                warning = f"input {name} = {value!r} mA is negative: it acts as 0 mA while it stays negative"
-            elif name.startswith("excitation_") and not 0.0 <= value <= 1.0 and 0.0 <= self.inputs[name] <= 1.0:
-                end = 0.0 if value < 0.0 else 1.0
-                warning = (
-                    f"input {name} = {value!r} is outside 0..1: the muscle is excited at {end:g} while it stays outside"
-                )
-            self.inputs[name] = value
-            if self._cosim is not None:
-                self._cosim.set_input(name, value)
-            return warning
-        elif var.variability == "fixed":
+            return self._set_input(name, float(value))
+        if var.variability == "fixed":
             if self.initialized:
                 raise ValueError(f"{name} is a fixed parameter: it cannot change after initialization")
             self._check(name, value)
             self.values[name] = value
             self._cosim = None  # rebuilt with the new value when next needed
             return None
-        else:
-            self._check(name, float(value))
-            self.values[name] = float(value)
+        self._check(name, float(value))
+        self.values[name] = float(value)
         if self._cosim is not None:
             self._push()
+        return None
+
+    def _set_input(self, name: str, value: float) -> str | None:
+        problem = _input_problem(name, value)
+        if problem is not None:
+            message = (
+                f"input {name} = {value!r}: {problem}; refused (it keeps {self.inputs[name]!r}), "
+                f"and doStep is refused until {name} is set to an accepted value"
+            )
+            self.refused_inputs[name] = message
+            raise ValueError(message)
+        self.refused_inputs.pop(name, None)
+        warning = _input_warning(name, value, self.inputs[name])
+        self.inputs[name] = value
+        if self._cosim is not None:
+            self._cosim.set_input(name, value)
         return warning
 
     def _check(self, name: str, value: Any) -> None:
@@ -232,3 +215,29 @@ class FmuCore:
         if rebuild:
             self._cosim = None
         self.cosim.set_state(state["cosim"])
+
+
+def _input_problem(name: str, value: float) -> str | None:
+    """Why an input value is refused, or None."""
+    if not math.isfinite(value):
+        return "not finite"
+    if name.startswith("force_") and value > MAX_TENSION_N:
+        return f"more than a tendon can carry (at most {MAX_TENSION_N:g} N)"
+    if name.startswith("stimulation_") and value > MAX_STIMULATION_MA:
+        return f"more than the recruitment curve is meant for (at most {MAX_STIMULATION_MA:g} mA)"
+    return None
+
+
+def _input_warning(name: str, value: float, previous: float) -> str | None:
+    """The warning for an accepted input value that acts as another (only when it starts to), or None."""
+    if name.startswith("force_") and value < 0 <= previous:
+        return (
+            f"input {name} = {value!r} N is negative: the force drive applies 0 N while it stays "
+            f"negative (a rope cannot push)"
+        )
+    if name.startswith("stimulation_") and value < 0 <= previous:
+        return f"input {name} = {value!r} mA is negative: it acts as 0 mA while it stays negative"
+    if name.startswith("excitation_") and not 0.0 <= value <= 1.0 and 0.0 <= previous <= 1.0:
+        end = 0.0 if value < 0.0 else 1.0
+        return f"input {name} = {value!r} is outside 0..1: the muscle is excited at {end:g} while it stays outside"
+    return None

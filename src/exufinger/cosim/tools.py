@@ -229,7 +229,7 @@ def check_fmu(path: str | Path) -> list[str]:
     """Problems of the FMU at ``path`` (empty list: none): ``fmpy validate``, a description and unit on every
     variable, a DefaultExperiment, and a smoke run of the DefaultExperiment (in a force or muscle drive with
     the constant command of :data:`SMOKE_COMMANDS`) that must stay finite and flex a joint by more than 1 deg."""
-    from fmpy import read_model_description, simulate_fmu
+    from fmpy import read_model_description
     from fmpy.validation import validate_fmu
 
     path = Path(path)
@@ -250,8 +250,14 @@ def check_fmu(path: str | Path) -> list[str]:
         if v.type in ("Real", "Float64") and v.causality != "independent" and not v.unit:
             problems.append(f"variable {v.name}: no unit")
     if md.defaultExperiment is None:
-        problems.append("no DefaultExperiment")
-        return problems
+        return problems + ["no DefaultExperiment"]
+    return problems + _smoke_run_problems(path, md)
+
+
+def _smoke_run_problems(path: Path, md: Any) -> list[str]:
+    """Problems of a run of the DefaultExperiment of the FMU at ``path`` (model description ``md``)."""
+    from fmpy import simulate_fmu
+
     drive = next((v.start for v in md.modelVariables if v.name == "drive"), "length")
     command = SMOKE_COMMANDS.get(str(drive))
     signal = None
@@ -265,10 +271,11 @@ def check_fmu(path: str | Path) -> list[str]:
     try:
         result = simulate_fmu(str(path), output_interval=float(md.defaultExperiment.stepSize or 1e-3), input=signal)
     except Exception as exc:  # any failure of the FMU or its host is a problem to report, not a crash
-        return problems + [f"smoke run of the DefaultExperiment failed: {exc}"]
+        return [f"smoke run of the DefaultExperiment failed: {exc}"]
     names = [n for n in result.dtype.names if n.startswith("theta_")]
     if len(result) < 2 or not names:
-        return problems + [f"smoke run returned {len(result)} samples and outputs {result.dtype.names}"]
+        return [f"smoke run returned {len(result)} samples and outputs {result.dtype.names}"]
+    problems = []
     for name in result.dtype.names:
         if result[name].dtype.kind == "f" and not all(math.isfinite(x) for x in result[name]):
             problems.append(f"smoke run: {name} is not finite")

@@ -62,6 +62,7 @@ from exufinger.params import (
     MUSCLE_MODES,
     SEGMENTS,
     TENDONS,
+    ParameterError,
     Params,
     as_params,
     musculotendon_start_length,
@@ -87,8 +88,6 @@ class SimulationError(RuntimeError):
 def check_drive_mode(mode: str) -> None:
     """Raise ValueError naming the known modes if ``mode`` is not one of :data:`DRIVE_MODES`."""
     if not isinstance(mode, str) or mode not in DRIVE_MODES:
-        from exufinger.params import ParameterError
-
         raise ParameterError([f"drive = {mode!r}: not one of {', '.join(DRIVE_MODES)}"])
 
 
@@ -350,8 +349,6 @@ def build_model(params: Params, drive: str | None = None) -> FingerModel:
     params = as_params(params)
     problems = build_problems(params)
     if problems:
-        from exufinger.params import ParameterError
-
         raise ParameterError(problems)
     scheduled = drive is None
     drive = params.drive.mode if drive is None else drive
@@ -367,42 +364,18 @@ def build_model(params: Params, drive: str | None = None) -> FingerModel:
     moment_arm = params.simulation.rope_model == "moment_arm"
     # one-coordinate copies of the phalanx rotations, for the ObjectGenericODE2 force functions
     rotation_nodes = _rotation_copies(mbs, chain.nodes) if moment_arm or (symbolic and params.passive.enabled) else []
-    reference = [chain.reference_phi[s] for s in SEGMENTS[1:]]
-    sym_passive = SymbolicPassive(params.passive, reference, theta0) if symbolic and params.passive.enabled else None
-    springs: dict[str, int] = {}
-    if params.passive.enabled:
-        springs = _add_passive_torques(mbs, params, joint_markers, history, rotation_nodes, sym_passive)
+    sym_passive, springs = _add_passive(mbs, params, chain, joint_markers, history, rotation_nodes, theta0)
 
     ground_node = mbs.AddNode(NodePointGround())
     ground_coord = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=ground_node, coordinate=0))
-    model_drive = Drive(mode=drive, muscles=_muscle_drives(params, theta0))
-    if drive == "length":  # the paper's constant-speed shortening; a co-simulation master replaces it
-        model_drive.v = {t: params.tendon.get(t).speed for t in TENDONS}
-    elif scheduled:
-        model_drive.schedule = _schedule(params)
+    model_drive = _make_drive(params, drive, scheduled, theta0)
     sym_drive = SymbolicDrive() if symbolic else None
     sym_muscles = SymbolicMuscles() if symbolic and drive in MUSCLE_MODES else None
-    ropes: dict[str, int] = {}
-    rope_nodes: dict[str, int] = {}
-    rope_constraints: dict[str, int] = {}
-    rope_loads: dict[str, int] = {}
-    paths = {t: tendon_path(params, t) for t in TENDONS}
-    for tname in TENDONS:
-        rope_nodes[tname], coord, item = _add_drive_coordinate(
-            mbs, tname, model_drive, sym_drive, ground_coord, sym_muscles
-        )
-        (rope_constraints if drive == "length" else rope_loads)[tname] = item
-        if not moment_arm:
-            ropes[tname] = _add_reeving_rope(mbs, params, chain, tname, paths[tname], coord, ground_coord)
-
-    arm_ropes, rope_forces = None, None
-    if moment_arm:
-        arm_ropes, rope_forces = _add_moment_arm_ropes(mbs, params, chain, theta0, paths, rotation_nodes, rope_nodes)
-        initial_length = dict(arm_ropes.initial_length)
+    ropes = _add_ropes(mbs, params, chain, theta0, model_drive, sym_drive, sym_muscles, ground_coord, rotation_nodes)
     limits = _add_joint_limits(mbs, params, chain.nodes, ground_coord, theta0) if params.joint_limits.enabled else {}
     mbs.Assemble()
     if not moment_arm:
-        initial_length = _set_rope_reference_lengths(mbs, params, ropes)
+        ropes.initial_length = _set_rope_reference_lengths(mbs, params, ropes.reeving)
 
     return FingerModel(
         params=params,
@@ -413,21 +386,93 @@ def build_model(params: Params, drive: str | None = None) -> FingerModel:
         bodies=chain.bodies,
         joints=joints,
         springs=springs,
-        ropes=ropes,
-        rope_nodes=rope_nodes,
-        rope_constraints=rope_constraints,
-        rope_loads=rope_loads,
-        paths=paths,
-        initial_path_length=initial_length,
+        **ropes.model_fields(),
         reference_phi=chain.reference_phi,
         history=history,
         symbolic_passive=sym_passive,
         symbolic_drive=sym_drive,
         symbolic_muscles=sym_muscles,
-        moment_arm_ropes=arm_ropes,
-        rope_forces=rope_forces,
         joint_limits=limits,
     )
+
+
+def _add_passive(
+    mbs, params: Params, chain: _Chain, joint_markers, history: History, rotation_nodes: list[int], theta0
+) -> tuple[SymbolicPassive | None, dict[str, int]]:
+    """The passive joint torques of eq. (1) if enabled: their recorded symbolic functions (or None) and the
+    connector of each joint."""
+    if not params.passive.enabled:
+        return None, {}
+    sym_passive = None
+    if params.simulation.user_functions == "symbolic":
+        sym_passive = SymbolicPassive(params.passive, [chain.reference_phi[s] for s in SEGMENTS[1:]], theta0)
+    return sym_passive, _add_passive_torques(mbs, params, joint_markers, history, rotation_nodes, sym_passive)
+
+
+def _make_drive(params: Params, mode: str, scheduled: bool, theta0) -> Drive:
+    """The drive of the ropes: the paper's constant-speed shortening in length drive (a co-simulation master
+    replaces it), the parameters' tables when ``scheduled``, else inputs left to the caller."""
+    model_drive = Drive(mode=mode, muscles=_muscle_drives(params, theta0))
+    if mode == "length":
+        model_drive.v = {t: params.tendon.get(t).speed for t in TENDONS}
+    elif scheduled:
+        model_drive.schedule = _schedule(params)
+    return model_drive
+
+
+@dataclass
+class _Ropes:
+    """The rope items :func:`_add_ropes` adds, by tendon name (see :class:`FingerModel`)."""
+
+    paths: dict[str, list[PathElement]]
+    nodes: dict[str, int] = field(default_factory=dict)
+    constraints: dict[str, int] = field(default_factory=dict)
+    loads: dict[str, int] = field(default_factory=dict)
+    reeving: dict[str, int] = field(default_factory=dict)
+    initial_length: dict[str, float] = field(default_factory=dict)
+    moment_arm: MomentArmRopes | None = None
+    moment_arm_forces: int | None = None
+
+    def model_fields(self) -> dict[str, Any]:
+        """These items under their :class:`FingerModel` field names."""
+        return {
+            "ropes": self.reeving,
+            "rope_nodes": self.nodes,
+            "rope_constraints": self.constraints,
+            "rope_loads": self.loads,
+            "paths": self.paths,
+            "initial_path_length": self.initial_length,
+            "moment_arm_ropes": self.moment_arm,
+            "rope_forces": self.moment_arm_forces,
+        }
+
+
+def _add_ropes(
+    mbs,
+    params: Params,
+    chain: _Chain,
+    theta0,
+    drive: Drive,
+    sym_drive: SymbolicDrive | None,
+    sym_muscles: SymbolicMuscles | None,
+    ground_coord: int,
+    rotation_nodes: list[int],
+) -> _Ropes:
+    """Each tendon's drive coordinate and rope: a reeving system per tendon, or one moment-arm element for
+    all (``simulation.rope_model``). Reeving ropes get their initial lengths after Assemble."""
+    out = _Ropes(paths={t: tendon_path(params, t) for t in TENDONS})
+    moment_arm = params.simulation.rope_model == "moment_arm"
+    for tname in TENDONS:
+        out.nodes[tname], coord, item = _add_drive_coordinate(mbs, tname, drive, sym_drive, ground_coord, sym_muscles)
+        (out.constraints if drive.mode == "length" else out.loads)[tname] = item
+        if not moment_arm:
+            out.reeving[tname] = _add_reeving_rope(mbs, params, chain, tname, out.paths[tname], coord, ground_coord)
+    if moment_arm:
+        out.moment_arm, out.moment_arm_forces = _add_moment_arm_ropes(
+            mbs, params, chain, theta0, out.paths, rotation_nodes, out.nodes
+        )
+        out.initial_length = dict(out.moment_arm.initial_length)
+    return out
 
 
 def _add_segments(mbs, params: Params, theta0) -> _Chain:
@@ -535,6 +580,21 @@ def _add_drive_coordinate(
     )
     coord = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=0))
     mbs.AddObject(ObjectMass1D(nodeNumber=node, mass=ROPE_COORDINATE_MASS, visualization=VObjectMass1D(show=False)))
+    item = _add_drive_item(mbs, tname, drive, sym_drive, ground_coord, coord, sym_muscles)
+    return node, coord, item
+
+
+def _add_drive_item(
+    mbs,
+    tname: str,
+    drive: Drive,
+    sym_drive: SymbolicDrive | None,
+    ground_coord: int,
+    coord: int,
+    sym_muscles: SymbolicMuscles | None,
+) -> int:
+    """What moves the drive coordinate ``coord``: the length drive's constraint, the force drive's load or
+    the muscle's connector (Python or exudyn.symbolic user functions)."""
     if drive.mode == "length" and sym_drive is not None:
         item = mbs.AddObject(
             CoordinateConstraint(markerNumbers=[ground_coord, coord], visualization=VCoordinateConstraint(show=False))
@@ -571,7 +631,7 @@ def _add_drive_coordinate(
         item = mbs.AddLoad(
             LoadCoordinate(markerNumber=coord, load=0.0, loadUserFunction=lambda mbs_, t, load: drive.tension(tname, t))
         )
-    return node, coord, item
+    return item
 
 
 def _add_reeving_rope(

@@ -216,15 +216,7 @@ def calibrate(
     from scipy.optimize import least_squares
 
     base = params if params is not None else default_params()
-    x0 = np.array([(start or START)[k] for k in FREE])
-    lo = np.array([bounds(*k)[0] for k in FREE])
-    hi = np.array([bounds(*k)[1] for k in FREE])
-    outside = [f"tendon.{t}.moment_arm.{j} = {v:g}" for (t, j), v, a, b in zip(FREE, x0, lo, hi) if not a <= v <= b]
-    if outside:
-        raise ParameterError(
-            [f"calibrate: start point outside the literature bounds (data/targets.toml): {', '.join(outside)}"]
-        )
-    x0 = np.clip(x0, lo + 1e-6, hi - 1e-6)  # strictly inside, for the trust-region method
+    x0, lo, hi = _start_and_bounds(start or START)
     history: list[dict[str, Any]] = []
     evaluated: dict[tuple[float, ...], tuple[np.ndarray, dict[str, StopState]]] = {}
 
@@ -259,6 +251,20 @@ def calibrate(
         start=_nested(x0),
         history=history,
     )
+
+
+def _start_and_bounds(start: dict[tuple[str, str], float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The start point (strictly inside the bounds, for the trust-region method) and the literature bounds
+    of the free moment arms [m]; a start point outside the bounds is a ParameterError."""
+    x0 = np.array([start[k] for k in FREE])
+    lo = np.array([bounds(*k)[0] for k in FREE])
+    hi = np.array([bounds(*k)[1] for k in FREE])
+    outside = [f"tendon.{t}.moment_arm.{j} = {v:g}" for (t, j), v, a, b in zip(FREE, x0, lo, hi) if not a <= v <= b]
+    if outside:
+        raise ParameterError(
+            [f"calibrate: start point outside the literature bounds (data/targets.toml): {', '.join(outside)}"]
+        )
+    return np.clip(x0, lo + 1e-6, hi - 1e-6), lo, hi
 
 
 def write_defaults(arms: dict[str, dict[str, float]], toml_path: Path) -> None:

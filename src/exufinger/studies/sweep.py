@@ -256,9 +256,6 @@ def sweep(
     bar on stderr. Raises :class:`ParameterError` (listing the point) before running if a point is invalid."""
     from exudyn.processing import ParameterVariation
 
-    from exufinger.model.build import build_problems
-    from exufinger.simulation.runner import run_problems, scenario_params
-
     design = [dict(p) for p in design]
     if not design:
         raise ParameterError(["sweep: the design has no points"])
@@ -266,15 +263,7 @@ def sweep(
         raise ParameterError([f"sweep: workers must be at least 1, got {workers}"])
     base = params if params is not None else default_params()
     overrides = dict(overrides or {})
-    for i, point in enumerate(design):
-        try:
-            point_params = scenario_params(scenario, base, {**overrides, **point})
-            problems = build_problems(point_params) or run_problems(point_params)
-        except ParameterError as exc:
-            problems = exc.problems
-        if problems:
-            # every point the model would refuse, before any runs (a worker reports only simulation faults)
-            raise ParameterError([f"sweep point {i} {point}: {p}" for p in problems])
+    _check_design(design, scenario, base, overrides)
     keys = list(dict.fromkeys(k for p in design for k in p))
     data = {"scenario": scenario, "base": base, "overrides": overrides, "design": design}
     workers = min(workers, len(design))  # no more processes than runs
@@ -295,6 +284,22 @@ def sweep(
 
         workers = max(1, MPI.COMM_WORLD.Get_size() - 1)
     return SweepResult(scenario=scenario, keys=keys, rows=list(rows), workers=workers, backend=backend, wall_time=wall)
+
+
+def _check_design(design: list[dict[str, Any]], scenario: str, base: Params, overrides: dict[str, Any]) -> None:
+    """Raise ParameterError naming the first point the model would refuse, before any run (a worker
+    reports only simulation faults)."""
+    from exufinger.model.build import build_problems
+    from exufinger.simulation.runner import run_problems, scenario_params
+
+    for i, point in enumerate(design):
+        try:
+            point_params = scenario_params(scenario, base, {**overrides, **point})
+            problems = build_problems(point_params) or run_problems(point_params)
+        except ParameterError as exc:
+            problems = exc.problems
+        if problems:
+            raise ParameterError([f"sweep point {i} {point}: {p}" for p in problems])
 
 
 # ----------------------------------------------------------------------------------------------
