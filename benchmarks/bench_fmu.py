@@ -122,7 +122,7 @@ def ramp_accuracy(fmu_path: Path, step: float) -> dict[str, Any]:
     names = [v.name for v in read_model_description(str(fmu_path)).modelVariables if v.causality == "input"]
     sig = np.zeros(len(t), dtype=[("time", float)] + [(n, float) for n in names])
     sig["time"] = t
-    for tn in ef.TENDONS:
+    for tn in lib.tendons:
         sig[f"shortening_{tn}"] = lib.params.tendon.get(tn).speed * t
     r = simulate_fmu(
         str(fmu_path),

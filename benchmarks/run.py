@@ -14,7 +14,9 @@ measures, in one run (see docs/PERFORMANCE.md for the method and the recorded fi
 - ``fmu``: the FMU's cost per doStep at a 1 ms communication step as a real-time factor, against an empty
   FMU, with the accuracy of the FMU accuracy check (bench_fmu.py);
 - ``sweep``: sweep throughput (simulations per second) on 1 and 2 workers (multiprocessing) and, where
-  mpiexec exists, on 2 MPI workers.
+  mpiexec exists, on 2 MPI workers;
+- ``breakdown``: where the time of one FMU communication step goes, in process: Exudyn's SolveSteps, the
+  fault checks, the rest of the Python step, the outputs (bench_breakdown.py).
 
 ``targets`` compares the figures with the performance targets. Timings on a shared machine are
 noisy: every figure is the fastest of ``--repeat`` runs. ``--quick`` is a smoke test (seconds, no targets).
@@ -38,19 +40,22 @@ from typing import Any
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-import bench_fmu  # noqa: E402  (benchmarks/ is a folder of scripts, not a package)
+import bench_breakdown  # noqa: E402  (benchmarks/ is a folder of scripts, not a package)
+import bench_fmu  # noqa: E402
 import bench_steps  # noqa: E402
 
 import exufinger as ef  # noqa: E402
 from exufinger.simulation.files import write_atomic  # noqa: E402
 
-SECTIONS = ("step_cost", "simulate", "reproduce", "fmu", "sweep")
+SECTIONS = ("step_cost", "simulate", "reproduce", "fmu", "sweep", "breakdown")
 TARGETS = {
     "step_cost_ratio_symbolic_to_floor": ("<=", 1.3),
-    "fmu_real_time_factor": (">=", 10.0),
-    "reproduce_wall_s": ("<", 20.0),
+    "fmu_real_time_factor": (">=", 25.0),
+    "fmu_real_time_factor_with_io": (">=", 20.0),
+    "reproduce_wall_s": ("<=", 3.0),
     "sweep_speedup_2_workers": (">=", 1.7),
 }
+"""Performance targets (issue #17 where it sets one): the measured key, the comparison and the bound."""
 
 
 def reproduce_wall(repeat: int) -> dict[str, Any]:
@@ -154,10 +159,10 @@ def check_targets(results: dict[str, Any]) -> dict[str, Any]:
         measured["step_cost_ratio_symbolic_to_floor"] = results["step_cost"]["ratio_symbolic_to_floor"]
     # the FMU as built by default, doStep loop; it counts only on the FMU accuracy target (0.2 deg)
     finger = results.get("fmu", {}).get("finger", {})
-    rtf = finger.get("do_step", {}).get("real_time_factor")
     accuracy = finger.get("accuracy", {}).get("max_deviation_deg")
-    if rtf is not None and accuracy is not None and accuracy < finger["accuracy"]["target_deg"]:
-        measured["fmu_real_time_factor"] = rtf
+    if accuracy is not None and accuracy < finger["accuracy"]["target_deg"]:
+        measured["fmu_real_time_factor"] = finger.get("do_step", {}).get("real_time_factor")
+        measured["fmu_real_time_factor_with_io"] = finger.get("with_io", {}).get("real_time_factor")
     walls = [
         v["wall_s"]
         for v in results.get("reproduce", {}).values()
@@ -206,6 +211,8 @@ def run(sections: list[str], repeat: int, quick: bool) -> dict[str, Any]:
             results[name] = bench_fmu.fmu_cost(stop=0.02 if quick else 0.5, repeat=repeat, accuracy=not quick)
         elif name == "sweep":
             results[name] = sweep_throughput(2 if quick else 8, repeat)
+        elif name == "breakdown":
+            results[name] = bench_breakdown.step_breakdown(stop=0.02 if quick else 0.5, repeat=repeat)
         results[name]["section_wall_s"] = round(time.perf_counter() - t0, 2)
     results["machine"]["load_average_end"] = _load_average()
     results["total_wall_s"] = round(time.perf_counter() - t_all, 2)

@@ -201,7 +201,8 @@ def performance_figures() -> str:
          f"{rep['symbolic']['wall_s']:.1f} s", targets["reproduce_wall_s"]["target"] + " s", met("reproduce_wall_s")),
         ("FMU as built, doStep only", rtf("finger") + accuracy("finger"),
          "RTF " + targets["fmu_real_time_factor"]["target"], met("fmu_real_time_factor")),
-        ("the same, with inputs set and all outputs read each step", rtf("finger", "with_io"), "", ""),
+        ("the same, with inputs set and all outputs read each step", rtf("finger", "with_io"),
+         "RTF " + targets["fmu_real_time_factor_with_io"]["target"], met("fmu_real_time_factor_with_io")),
         ("FMU as built, driven by its muscles (excitation 0.03), doStep only / with inputs and outputs",
          f"{rtf('finger_excitation')} / RTF {fmu['finger_excitation']['with_io']['real_time_factor']:.1f}", "", ""),
         ("FMU with the reeving ropes, doStep only", f"{rtf('finger_reeving')}{accuracy('finger_reeving')}", "", ""),
@@ -225,6 +226,44 @@ def performance_figures() -> str:
         "| --- | --- | --- | --- |",
     ]
     lines += [f"| {a} | {b_} | {c} | {d} |" for a, b_, c, d in rows]
+    return "\n".join(lines) + "\n"
+
+
+def step_breakdown() -> str:
+    """Where one FMU communication step's time goes (the ``breakdown`` and ``fmu`` sections of the committed
+    benchmark run; docs/PERFORMANCE.md)."""
+    b = json.loads(BENCHMARKS.read_text(encoding="utf-8"))
+    d, fmu = b["breakdown"], b["fmu"]
+    finger, empty = fmu["finger"], fmu["empty"]
+    total = d["do_step_us"]
+    per_call = finger["with_io"]["us_per_step"] - finger["do_step"]["us_per_step"] - d["outputs_us"]
+    calls = finger["with_io"]["inputs_set"] + finger["with_io"]["outputs_read"]
+    rows = [
+        ("Exudyn `SolveSteps` (implicit steps and the Python pre-step function)", d["solve_steps_us"]),
+        ("fault checks (`Sampler.check`: plausibility, routing range)", d["checks_us"]),
+        ("rest of `FingerCoSim.do_step` in Python (drive reconstruction, step-size control)", d["python_other_us"]),
+    ]
+    lines = [
+        f"From docs/performance/benchmarks.json: `FingerCoSim` in process, FMU numerics, {d['steps']} communication "
+        f"steps of {1e3 * d['communication_step_s']:g} ms from t = 0 ({d['integration_steps_per_do_step']:.2f} "
+        f"integration steps and {d['newton_iterations_per_do_step']:.2f} Newton iterations per communication step).",
+        "",
+        "| part of one communication step | µs | share of doStep |",
+        "| --- | --- | --- |",
+    ]
+    lines += [f"| {label} | {us:.1f} | {100 * us / total:.0f} % |" for label, us in rows]
+    lines += [
+        f"| **doStep in process** | **{total:.1f}** | 100 % |",
+        f"| computing every output once (a master that reads them) | {d['outputs_us']:.1f} | |",
+        f"| pythonfmu and fmpy per doStep (the empty FMU) | {empty['do_step']['us_per_step']:.1f} | |",
+        f"| pythonfmu and fmpy for {calls} variable calls (FMU `with_io` minus doStep minus outputs) | "
+        f"{per_call:.1f} | |",
+        "",
+        f"Through fmpy the FMU as built took {finger['do_step']['us_per_step']:.0f} µs per doStep and "
+        f"{finger['with_io']['us_per_step']:.0f} µs with its inputs set and every output read. The engine floor "
+        f"(no Python user function, reeving ropes, fixed 0.1 ms steps) is "
+        f"{b['step_cost']['variants']['floor']['us_per_step']:.1f} µs per integration step.",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -256,6 +295,7 @@ def fmu_cost_table() -> str:
 BLOCKS: dict[str, Callable[[], str]] = {
     "performance-figures": performance_figures,
     "fmu-cost": fmu_cost_table,
+    "step-breakdown": step_breakdown,
     "validation-summary": validation_summary,
     "stimulation": stimulation_table,
     "reference-agreement": reference_agreement_table,

@@ -7,7 +7,9 @@ import numpy as np
 import exufinger as ef
 from exufinger.cosim.engine import FingerCoSim
 from exufinger.model import routing
-from exufinger.params import TENDON_JOINTS
+
+PAPER_TENDONS = ("FDS", "FDP")
+"""The tendons of the paper preset (tests/test_params.py checks that they are the packaged ones)."""
 
 
 def angles_deg(result: ef.Result) -> np.ndarray:
@@ -19,7 +21,8 @@ def hyperextension_limit_deg(params: ef.Params, joint: str = "MCP") -> float:
     """The joint angle [deg] at which the first tendon's sheave wrap there reaches the upper limit of the
     routing's range (checked: just inside it the routing monitor passes)."""
     i = ef.JOINTS.index(joint)
-    wrap0 = max(routing.reeving(params, t, np.zeros(3)).wraps[joint] for t in ef.TENDONS if joint in TENDON_JOINTS[t])
+    crossing = [t for t in routing.palmar_tendons(params) if joint in params.tendon[t].crossed()]
+    wrap0 = max(routing.reeving(params, t, np.zeros(3)).wraps[joint] for t in crossing)
     limit = math.degrees(wrap0 - routing.WRAP_RANGE[1])
     angles = np.zeros(3)
     angles[i] = math.radians(limit + 0.01)
@@ -40,6 +43,6 @@ def force_steps(params: ef.Params, n: int, forces) -> np.ndarray:
         cosim.do_step(t, 1e-3)
         out.append(
             [math.degrees(cosim.outputs[f"theta_{j}"]) for j in ef.JOINTS]
-            + [cosim.outputs[f"tension_{tn}"] for tn in ef.TENDONS]
+            + [cosim.outputs[f"tension_{tn}"] for tn in PAPER_TENDONS]
         )
     return np.array(out)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+import exufinger as ef
 from exufinger.cli.app import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,9 +63,16 @@ def test_run_prints_the_report_numbers_beside_the_last_sample(capsys):
     assert "the last sample" in text and "interpolated crossing of the stop angle" in text
 
 
-def test_slack_rope_tension_is_never_printed_negative(capsys):
-    assert main(["run", "no-pulleys-1x"]) == 0
-    assert "-0.000" not in capsys.readouterr().out
+def test_slack_rope_tension_and_zero_changes_are_never_printed_negative(capsys):
+    # no-pulleys: FDS stays slack the whole run (its largest force is the -1e-5 N of regularization)
+    assert ef.simulate("no-pulleys")["tension_FDS"].max() < 0.0
+    assert main(["run", "no-pulleys"]) == 0
+    out = capsys.readouterr().out
+    assert "FDS 0.000 N" in out and "-0.0" not in out, out
+    # flex-extend ends with the DIP resting at its extension end: a change of -0.0 deg
+    assert main(["run", "flex-extend"]) == 0
+    out = capsys.readouterr().out
+    assert "change   +0.00 deg" in out and "-0.00" not in out, out
 
 
 def test_params_json_has_paths(capsys):

@@ -14,6 +14,7 @@ import exudyn as exu
 import numpy as np
 import pytest
 import reference
+from helpers import PAPER_TENDONS
 
 import exufinger as ef
 from exufinger.model import passive
@@ -76,7 +77,7 @@ def test_energy_conserved_without_passive_torque_and_rope_damping():
     for k in range(501):
         t = k * 1e-4
         stepper.advance(t)
-        v = sum(rope.strain_energy(model.rope_length(tn), model.rope_rest_length(tn, t)) for tn in ef.TENDONS)
+        v = sum(rope.strain_energy(model.rope_length(tn), model.rope_rest_length(tn, t)) for tn in PAPER_TENDONS)
         E.append(kinetic_energy(model) + v)
         V.append(v)
     stepper.finalize()
@@ -106,7 +107,7 @@ def work_balance(name: str, t_end: float) -> dict[str, float]:
         rope_power = sum(
             -model.rope_tension(tn)
             * float(model.mbs.GetObjectOutput(model.ropes[tn], exu.OutputVariableType.VelocityLocal))
-            for tn in ef.TENDONS
+            for tn in PAPER_TENDONS
         )
         tau = model.passive_torques(t)
         static = (
@@ -169,7 +170,7 @@ def test_fig6_excursion_is_shortening_minus_slack(run_cache):
     shortening - slack)."""
     r = run_cache("fig6-passive")
     p = r.params
-    for tn in ef.TENDONS:
+    for tn in PAPER_TENDONS:
         slack = p.tendon.get(tn).slack
         excursion, shortening = r[f"excursion_{tn}"], r[f"shortening_{tn}"]
         tension, length = r[f"tension_{tn}"], r[f"path_length_{tn}"]

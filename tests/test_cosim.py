@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import PAPER_TENDONS
 
 import exufinger as ef
 from exufinger.cosim.engine import FingerCoSim
@@ -29,7 +30,7 @@ def run_input_ramp(cosim, speeds, n):
     """n communication steps with the shortening input u_k = speed * t_k sampled at each step's start."""
     angles = []
     for _ in range(n):
-        for t in ef.TENDONS:
+        for t in PAPER_TENDONS:
             cosim.set_input(f"shortening_{t}", speeds[t] * cosim.time)
         cosim.do_step(cosim.time, DT)
         angles.append(joint_angles(cosim))
@@ -44,10 +45,10 @@ def library_run():
 def test_input_ramp_and_internal_ramp_reproduce_the_library_run(library_run):
     ref = np.column_stack([library_run[f"theta_{j}"][1:] for j in ef.JOINTS])
     n = len(ref)
-    speeds = {t: library_run.params.tendon.get(t).speed for t in ef.TENDONS}
+    speeds = {t: library_run.params.tendon.get(t).speed for t in PAPER_TENDONS}
     by_input = run_input_ramp(FingerCoSim(no_ramp_params()), speeds, n)
-    half = {f"tendon.{t}.speed": 0.5 * speeds[t] for t in ef.TENDONS}
-    by_both = run_input_ramp(FingerCoSim(no_ramp_params(**half)), {t: 0.5 * speeds[t] for t in ef.TENDONS}, n)
+    half = {f"tendon.{t}.speed": 0.5 * speeds[t] for t in PAPER_TENDONS}
+    by_both = run_input_ramp(FingerCoSim(no_ramp_params(**half)), {t: 0.5 * speeds[t] for t in PAPER_TENDONS}, n)
     internal = FingerCoSim(library_run.params)
     by_ramp = []
     for _ in range(n):
@@ -221,7 +222,9 @@ def test_variable_table_is_complete():
     # every parameter is a key the model accepts, with its current value
     core = FmuCore()
     assert core.base == fmu_default_params()
-    assert with_overrides(ef.default_params(), {k: core.values[k] for k in PARAMETERS}) == core.base
+    present = {k: v for k, v in core.values.items() if k in PARAMETERS and not core.absent_key(k)}
+    assert core.absent == ("EDC",)  # the paper preset has no extensor: its FMU variables are inert
+    assert with_overrides(ef.default_params(), present) == core.base
 
 
 def test_fmu_core_maps_parameters_and_freezes_fixed_ones():

@@ -11,7 +11,7 @@ import pytest
 from fmi_slave import DT, VERSIONS, Slave, packed_params, repack
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
-from helpers import angles_deg
+from helpers import PAPER_TENDONS, angles_deg
 from hosts import ecos_executable, read_ecos_csv, run_ecos
 
 import exufinger as ef
@@ -40,7 +40,7 @@ def ramp_input(lib):
     names = ["shortening_FDS", "shortening_FDP", "force_FDS", "force_FDP"]
     sig = np.zeros(len(t), dtype=[("time", float)] + [(n, float) for n in names])
     sig["time"] = t
-    for tn in ef.TENDONS:
+    for tn in PAPER_TENDONS:
         sig[f"shortening_{tn}"] = lib.params.tendon.get(tn).speed * t
     return sig
 

@@ -4,6 +4,7 @@ as the library's, the inputs' ranges, the muscle outputs, and a saved state that
 import numpy as np
 import pytest
 from fmi_slave import OK, VERSIONS, WARNING, Slave
+from helpers import PAPER_TENDONS
 
 import exufinger as ef
 from exufinger.cosim.variables import fmu_default_params
@@ -11,7 +12,7 @@ from exufinger.simulation.runner import run_params
 
 THETAS = ["theta_MCP", "theta_PIP", "theta_DIP"]
 MUSCLE_OUTPUTS = [
-    f"{k}_{t}" for k in ("activation", "fiber_length", "fiber_velocity", "muscle_force") for t in ef.TENDONS
+    f"{k}_{t}" for k in ("activation", "fiber_length", "fiber_velocity", "muscle_force") for t in PAPER_TENDONS
 ]
 
 
@@ -117,7 +118,7 @@ def test_the_muscle_drive_does_not_depend_on_the_communication_step(dt):
 
     def pip_at_40_ms(step):
         c = FingerCoSim(fmu_default_params(), drive="excitation")
-        for tn in ef.TENDONS:
+        for tn in PAPER_TENDONS:
             c.set_input(f"excitation_{tn}", 1.0)  # a step: the activation's fastest change
         for k in range(round(0.04 / step)):
             c.do_step(k * step, step)

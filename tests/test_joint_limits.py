@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import PAPER_TENDONS
 
 import exufinger as ef
 from exufinger.cosim.variables import FMU_NUMERICS
@@ -26,7 +27,7 @@ def test_the_limits_leave_every_paper_run_unchanged(run_cache, name):
     assert with_limits.params.joint_limits.enabled
     without = ef.simulate(name, overrides={"joint_limits.enabled": False})
     assert with_limits.t_stop == without.t_stop
-    for signal in [f"theta_{j}_deg" for j in ef.JOINTS] + [f"tension_{t}" for t in ef.TENDONS]:
+    for signal in [f"theta_{j}_deg" for j in ef.JOINTS] + [f"tension_{t}" for t in PAPER_TENDONS]:
         np.testing.assert_array_equal(with_limits[signal], without[signal], err_msg=signal)
 
 
@@ -37,7 +38,7 @@ def test_a_drive_that_never_stops_keeps_the_joints_at_their_ends(numerics):
     overrides = {**FOREVER, **(FMU_NUMERICS if numerics == "fmu" else {})}
     with pytest.raises(ef.SimulationError) as info:
         ef.simulate("fig6-passive", overrides=overrides)
-    assert "more than a tendon can carry" in str(info.value) and info.value.where in ef.TENDONS, str(info.value)
+    assert "more than a tendon can carry" in str(info.value) and info.value.where in PAPER_TENDONS, str(info.value)
     r = info.value.partial
     p = r.params
     for j in ef.JOINTS:
@@ -84,7 +85,7 @@ def test_a_constant_tension_rests_on_the_flexion_end_in_torque_balance():
     theta, omega = model.joint_state()
     hi = math.radians(ends(p, "PIP")[1])
     # the PIP is pressed past its end until the limit torque balances the tendon and passive torques
-    arms = p.tendon.FDS.moment_arm["PIP"] + p.tendon.FDP.moment_arm["PIP"]
+    arms = p.tendon["FDS"].moment_arm["PIP"] + p.tendon["FDP"].moment_arm["PIP"]
     passive = model.passive_torques(stepper.t)[1]
     overshoot = theta[1] - hi
     assert 0 < overshoot < math.radians(1.0)

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import PAPER_TENDONS
 
 import exufinger as ef
 from exufinger.model import muscle as mu
@@ -153,7 +154,7 @@ def test_bad_drive_parameters_name_the_field(overrides, field):
 
 def test_the_length_drive_ignores_the_muscles():
     r = ef.simulate("fig6-passive")
-    for tn in ef.TENDONS:
+    for tn in PAPER_TENDONS:
         assert not r[f"muscle_force_{tn}"].any() and not r[f"activation_{tn}"].any()
         # the fibres shorten with the rope's proximal end (rigid tendon), at the prescribed speed
         assert np.allclose(np.diff(r[f"fiber_length_{tn}"]), np.diff(r[f"fiber_length_{tn}"])[0], rtol=0.05)
@@ -166,7 +167,7 @@ def test_force_drive_tables_pull_the_ropes_with_the_commanded_tension():
         overrides={"drive.mode": "force", "drive.FDS": table, "drive.FDP": table, "simulation.t_end": 0.3},
     )
     k = np.searchsorted(r.time, 0.25)
-    for tn in ef.TENDONS:  # a taut rope on a small drive mass carries the commanded force
+    for tn in PAPER_TENDONS:  # a taut rope on a small drive mass carries the commanded force
         assert r[f"tension_{tn}"][k] == pytest.approx(1.0, abs=0.05)
 
 
@@ -176,7 +177,7 @@ def test_excitation_drive_tension_is_the_muscle_force_and_activation_lags_excita
         "fig6-passive",
         overrides={"drive.mode": "excitation", "drive.FDS": table, "drive.FDP": table, "simulation.t_end": 0.5},
     )
-    for tn in ef.TENDONS:
+    for tn in PAPER_TENDONS:
         taut = r[f"tension_{tn}"] > 0.5  # (while the rope takes up its slack the drive mass still accelerates)
         assert taut.any()
         assert np.allclose(r[f"tension_{tn}"][taut], r[f"muscle_force_{tn}"][taut], rtol=0.02, atol=0.01)
@@ -206,7 +207,7 @@ def test_a_relaxed_muscle_stays_with_the_finger_after_a_contraction():
             "simulation.stop_angle_deg": 180.0,
         },
     )
-    for tn in ef.TENDONS:
+    for tn in PAPER_TENDONS:
         start, late = r[f"fiber_length_{tn}"][0], r[f"fiber_length_{tn}"][r.time >= 2.0]
         assert late.max() < 1.01 * start  # back at its relaxed length, not drifting away
         assert np.abs(r[f"fiber_velocity_{tn}"][r.time >= 3.0]).max() < 1e-4

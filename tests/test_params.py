@@ -14,9 +14,9 @@ def test_defaults_carry_paper_values():
     assert p.segment.proximal.length == pytest.approx(0.049)
     assert p.segment.middle.mass == pytest.approx(0.0063)
     assert p.segment.distal.inertia == pytest.approx(2.0e-7)  # 2.0 g cm^2
-    assert p.tendon.FDS.speed == pytest.approx(0.034)
-    assert p.tendon.FDP.speed == pytest.approx(1.2 * 0.034)  # 20 % faster
-    assert p.tendon.FDS.slack == pytest.approx(0.0003)
+    assert p.tendon["FDS"].speed == pytest.approx(0.034)
+    assert p.tendon["FDP"].speed == pytest.approx(1.2 * 0.034)  # 20 % faster
+    assert p.tendon["FDS"].slack == pytest.approx(0.0003)
     assert p.passive.PIP.static == (0.056, 0.016, -0.132, 0.015)
     assert p.passive.MCP.damping == pytest.approx(0.0142)
     assert p.initial.angles_deg() == (14.0, 7.0, 7.0)
@@ -26,7 +26,7 @@ def test_defaults_carry_paper_values():
 def test_params_are_frozen():
     p = ef.default_params()
     with pytest.raises(AttributeError):
-        p.tendon.FDS.speed = 1.0  # type: ignore[misc]
+        p.tendon["FDS"].speed = 1.0  # type: ignore[misc]
 
 
 def test_toml_and_json_round_trip(tmp_path):
@@ -105,10 +105,11 @@ def test_files_written_before_later_keys_existed_still_load(tmp_path):
     data = to_dict(ef.default_params())
     for key in ADDED_LATER:
         *tables, name = key.split(".")
-        table = data
-        for t in tables:
-            table = table[t]
-        del table[name]
+        found = [data]
+        for t in tables:  # '*': every tendon
+            found = [f[k] for f in found for k in (f if t == "*" else [t])]
+        for table in found:
+            del table[name]
     old = tmp_path / "old.json"
     old.write_text(json.dumps(data))
     p = load_params(old)

@@ -13,6 +13,7 @@ from pathlib import Path
 import exudyn as exu
 import numpy as np
 import pytest
+from helpers import PAPER_TENDONS
 
 import exufinger as ef
 from exufinger.cli.app import main
@@ -47,7 +48,7 @@ def assert_same_run(a: ef.Result, b: ef.Result):
     for j in ef.JOINTS:
         dev = np.abs(a[f"theta_{j}_deg"] - b[f"theta_{j}_deg"]).max()
         assert dev < ANGLE_TOL_DEG, (j, dev)
-    for t in ef.TENDONS:
+    for t in PAPER_TENDONS:
         assert np.abs(a[f"tension_{t}"] - b[f"tension_{t}"]).max() < TENSION_TOL_N
 
 
@@ -177,7 +178,7 @@ def test_sweep_rows_are_the_runs_and_parallel_equals_serial():
         assert row["t_stop"] == direct.t_stop and row["stop_reason"] == direct.stop_reason
         for j in ef.JOINTS:
             assert row[f"change_{j}_deg"] == direct.change_deg()[j]
-        for t in ef.TENDONS:
+        for t in PAPER_TENDONS:
             assert row[f"max_tension_{t}"] == max(0.0, float(direct[f"tension_{t}"].max()))  # slack: 0
     parallel = sweep(design, "fig6-passive", overrides=FAST, workers=2)
     assert parallel.backend == "multiprocessing"
@@ -206,6 +207,7 @@ def test_cli_sweep_writes_table_json_and_plot(tmp_path, capsys):
                 "passive.static_argument=relative,own",
                 "--workers",
                 "1",
+                "--progress",  # the serial progress goes to stderr: stdout stays one JSON document
                 "--set",
                 "simulation.stop_angle_deg=35",
                 "--out",
@@ -215,7 +217,9 @@ def test_cli_sweep_writes_table_json_and_plot(tmp_path, capsys):
         )
         == 0
     )
-    table = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    table = json.loads(captured.out)
+    assert "run  2 / 2" in captured.err, captured.err
     assert table["schema"] == "exufinger-sweep/1" and table["keys"] == ["passive.static_argument"]
     assert [r["passive.static_argument"] for r in table["rows"]] == ["relative", "own"]
     lines = (tmp_path / "sweep.csv").read_text().splitlines()
@@ -305,7 +309,7 @@ def test_benchmark_suite_quick_run_writes_its_json(tmp_path):
             str(ROOT / "benchmarks" / "run.py"),
             "--quick",
             "--only",
-            "step_cost,sweep",
+            "step_cost,sweep,breakdown",
             "--out",
             str(out),
         ],
@@ -329,6 +333,10 @@ def test_benchmark_suite_quick_run_writes_its_json(tmp_path):
         res["sweep"]["workers_1"]["backend"] == "serial" and res["sweep"]["workers_2"]["backend"] == "multiprocessing"
     )
     assert res["sweep"]["speedup_2_workers"] > 0
+    parts = res["breakdown"]
+    assert parts["steps"] == 20 and parts["integration_steps_per_do_step"] >= 1
+    assert all(parts[f"{p}_us"] > 0 for p in ("solve_steps", "checks", "python_other", "outputs"))
+    assert parts["solve_steps_us"] + parts["checks_us"] + parts["python_other_us"] == pytest.approx(parts["do_step_us"])
 
 
 @pytest.mark.slow

@@ -41,8 +41,8 @@ def test_physiological_differs_in_exactly_the_keys_of_its_file():
 
 def test_physiological_moment_arms_are_in_anatomical_order():
     arms = default_params("physiological").tendon
-    assert arms.FDP.moment_arm["PIP"] > arms.FDS.moment_arm["PIP"]  # FDP runs palmar to FDS at the PIP
-    assert arms.FDS.moment_arm["MCP"] > arms.FDP.moment_arm["MCP"]  # FDS the more palmar at the MCP
+    assert arms["FDP"].moment_arm["PIP"] > arms["FDS"].moment_arm["PIP"]  # FDP runs palmar to FDS at the PIP
+    assert arms["FDS"].moment_arm["MCP"] > arms["FDP"].moment_arm["MCP"]  # FDS the more palmar at the MCP
 
 
 def test_an_unknown_preset_names_the_known_ones():
@@ -108,7 +108,7 @@ def test_what_the_docs_say_the_physiological_preset_costs():
     p = default_params("physiological")
     roots = [np.degrees(r.real) for r in np.roots(p.passive.DIP.static) if abs(r.imag) < 1e-12]
     assert roots == pytest.approx([-13.4], abs=0.05)
-    needed = -np.polyval(p.passive.DIP.static, np.radians(7.0)) / p.tendon.FDP.moment_arm["DIP"]
+    needed = -np.polyval(p.passive.DIP.static, np.radians(7.0)) / p.tendon["FDP"].moment_arm["DIP"]
     assert 3.5 < needed < 4.5
     phys, paper = ef.simulate("fig6-passive", preset="physiological"), ef.simulate("fig6-passive")
     assert phys.change_deg()["DIP"] < paper.change_deg()["DIP"] - 20.0

@@ -6,6 +6,7 @@ lengths, per-joint tables), plus the documented cross-field rules (centre of mas
 their segment, output interval a whole multiple of the step and not beyond t_end).
 """
 
+import collections.abc
 import dataclasses
 import json
 import math
@@ -16,13 +17,11 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+import exufinger as ef
 from exufinger.model.routing import resolved_export
 from exufinger.params import (
     JOINTS,
     SEGMENTS,
-    TENDON_INSERTION,
-    TENDON_JOINTS,
-    TENDONS,
     ParameterError,
     Params,
     from_dict,
@@ -47,15 +46,29 @@ def _finite(lo=None, hi=None, exclude_min=False):
     return st.floats(min_value=lo, max_value=hi, exclude_min=exclude_min, allow_nan=False, allow_infinity=False)
 
 
+PAPER = ef.default_params()
+TENDON_JOINTS = {t: PAPER.tendon[t].crossed() for t in PAPER.tendons}
+TENDON_INSERTION = {t: PAPER.tendon[t].insertion() for t in PAPER.tendons}
+
+
 def _leaves(cls, prefix=""):
-    """(dotted key, dataclass field, type hint) of every leaf field of ``cls``."""
+    """(dotted key, dataclass field, type hint) of every leaf field of ``cls``; the named tables (tendons,
+    muscles, drive tables) with the paper preset's tendons."""
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
         key = f"{prefix}{f.name}"
-        if dataclasses.is_dataclass(hints[f.name]):
-            yield from _leaves(hints[f.name], key + ".")
+        hint = hints[f.name]
+        named = typing.get_args(hint)[1] if typing.get_origin(hint) is collections.abc.Mapping else None
+        if dataclasses.is_dataclass(hint):
+            yield from _leaves(hint, key + ".")
+        elif named is not None and dataclasses.is_dataclass(named):
+            for t in PAPER.tendons:
+                yield from _leaves(named, f"{key}.{t}.")
+        elif f.metadata.get("rest"):  # drive.<tendon>
+            for t in PAPER.tendons:
+                yield f"{prefix}{t}", f, hint
         else:
-            yield key, f, hints[f.name]
+            yield key, f, hint
 
 
 LEAVES = list(_leaves(Params))
@@ -176,7 +189,7 @@ def invalid_override(draw) -> tuple[str, object]:
     """One dotted key and a value it must not take."""
     kind = draw(st.sampled_from(["number", "arm", "choice", "list", "bool", "string", "table", "drive"]))
     if kind == "drive":
-        key = draw(st.sampled_from([f"drive.{t}" for t in TENDONS]))
+        key = draw(st.sampled_from([f"drive.{t}" for t in PAPER.tendons]))
         return key, draw(
             st.one_of(
                 st.just([]),

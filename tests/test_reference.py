@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import reference
+from helpers import PAPER_TENDONS
 
 import exufinger as ef
 from exufinger.params import from_dict
@@ -113,7 +114,7 @@ def test_other_readings_and_symbolic_functions_agree_with_reference(overrides):
 def test_tensions_and_path_lengths_agree_with_reference(name, runs):
     ref, res = runs(name)
     n = min(len(ref.time), len(res.time))
-    for t in ef.TENDONS:
+    for t in PAPER_TENDONS:
         dl = np.abs(ref.path_length[t][:n] - res[f"path_length_{t}"][:n]).max()
         # after the rope has taken up its slack (the take-up itself is a 1 ms transient)
         taut = res[f"tension_{t}"][:n] > 0.05 * res[f"tension_{t}"].max()
@@ -164,7 +165,7 @@ def test_path_length_and_rate_match_exudyn_along_runs(export):
         for k in range(1, 11):
             stepper.advance(0.05 * k)
             theta, omega = model.joint_state()
-            for t in ef.TENDONS:
+            for t in PAPER_TENDONS:
                 L, grad = reference.path_geometry(data, t, theta)
                 rate = float(model.mbs.GetObjectOutput(model.ropes[t], exu.OutputVariableType.VelocityLocal))
                 worst_l = max(worst_l, abs(L - model.rope_length(t)))
@@ -184,7 +185,7 @@ def test_length_gradient_includes_the_arcs(export):
         data = export(name)
         for _ in range(20):
             theta = np.radians(rng.uniform([0, 0, 0], [70, 80, 70]))
-            for t in ef.TENDONS:
+            for t in PAPER_TENDONS:
                 _, grad = reference.path_geometry(data, t, theta)
                 fd = np.zeros(3)
                 for i in range(3):
@@ -287,7 +288,7 @@ def test_moment_arms_match_reference_geometry(name, export):
     lengths = PathLengths(params)
     angles = np.radians(np.linspace(0.0, 80.0, 9))
     theta0 = np.radians(params.initial.angles_deg())
-    for tendon in ef.TENDONS:
+    for tendon in PAPER_TENDONS:
         for k, joint in enumerate(ef.JOINTS):
             arms = moment_arms(params, tendon, joint, angles, lengths=lengths)
             expected = []
@@ -304,8 +305,8 @@ def test_moment_arms_with_all_pulleys_are_the_joint_radii():
 
     params = ef.default_params()
     data = table(params)
-    for tendon, crossed in ef.params.TENDON_JOINTS.items():
-        for joint in crossed:
+    for tendon, t in params.tendon.items():
+        for joint in t.crossed():
             arms = np.array(data["moment_arm_mm"][tendon][joint])
             assert np.allclose(arms, 1e3 * params.tendon.get(tendon).moment_arm[joint], atol=1e-5)
 
@@ -323,21 +324,26 @@ def test_calibrated_moment_arms_are_anatomical():
 
 
 def test_literature_table_covers_every_crossed_joint_with_the_published_ranges():
-    """data/targets.toml: one entry per crossed joint, three sources each, and the ranges [mm] the
-    calibration of the packaged defaults was bounded by (Ketchum 1978, An 1979, MyoHand)."""
-    from exufinger.params import TENDON_JOINTS
+    """data/targets.toml: one entry per crossed joint of the physiological preset's tendons, three sources
+    each for the flexors and the ranges [mm] the calibration of the packaged defaults was bounded by (Ketchum
+    1978, An 1979, MyoHand); two model sources for the extensor (Holzbaur 2005, MyoHand)."""
     from exufinger.studies.targets import LITERATURE, bounds
 
-    assert set(LITERATURE) == {(t, j) for t, joints in TENDON_JOINTS.items() for j in joints}
+    tendons = ef.default_params("physiological").tendon
+    assert set(LITERATURE) == {(name, j) for name, t in tendons.items() for j in t.crossed()}
     expected_mm = {
         ("FDS", "MCP"): (8.7, 13.6),
         ("FDS", "PIP"): (4.8, 8.3),
         ("FDP", "MCP"): (7.6, 14.3),
         ("FDP", "PIP"): (6.9, 10.4),
         ("FDP", "DIP"): (4.4, 6.5),
+        ("EDC", "MCP"): (4.1, 9.28),
+        ("EDC", "PIP"): (2.63, 6.45),
+        ("EDC", "DIP"): (1.94, 3.57),
     }
     for key, values in LITERATURE.items():
-        assert len(values) == 3 and all(0 < v.low <= v.high < 0.03 for v in values), (key, values)
+        assert len(values) == (2 if key[0] == "EDC" else 3), (key, values)
+        assert all(0 < v.low <= v.high < 0.03 for v in values), (key, values)
         assert tuple(1e3 * b for b in bounds(*key)) == pytest.approx(expected_mm[key], abs=1e-9)
 
 
@@ -350,7 +356,7 @@ def test_moment_arms_command(tmp_path, capsys):
     assert len(out["moment_arm_mm"]["FDS"]["PIP"]) == len(out["angles_deg"])
     # without the proximal phalanx's pulleys the ropes bowstring over the PIP: a longer, varying arm
     pip = np.array(out["moment_arm_mm"]["FDS"]["PIP"])
-    assert pip.max() > 1e3 * ef.default_params().tendon.FDS.moment_arm["PIP"] and np.ptp(pip) > 1.0
+    assert pip.max() > 1e3 * ef.default_params().tendon["FDS"].moment_arm["PIP"] and np.ptp(pip) > 1.0
     c = out["check"]["FDS"]["PIP"]
     assert c["inside"] is (c["bounds_mm"][0] - 1e-6 <= c["min_mm"] and c["max_mm"] <= c["bounds_mm"][1] + 1e-6)
     png = tmp_path / "moment_arms_fig7-no-proximal-pulleys.png"

@@ -63,7 +63,9 @@ def test_rows_cover_every_reported_quantity_and_serialise(rows):
 
 
 def test_packaged_moment_arms_inside_literature_ranges():
-    p = default_params()
-    for tendon, joint in LITERATURE:
-        lo, hi = bounds(tendon, joint)
-        assert lo <= p.tendon.get(tendon).moment_arm[joint] <= hi, (tendon, joint, LITERATURE[(tendon, joint)])
+    for preset in ("paper", "physiological"):
+        p = default_params(preset)
+        for tendon, joint in LITERATURE:
+            if tendon in p.tendon:  # (the paper preset has no extensor)
+                lo, hi = bounds(tendon, joint)
+                assert lo <= p.tendon[tendon].moment_arm[joint] <= hi, (preset, tendon, joint)

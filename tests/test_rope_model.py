@@ -6,7 +6,7 @@ import itertools
 import numpy as np
 import pytest
 import reference
-from helpers import force_steps, hyperextension_limit_deg
+from helpers import PAPER_TENDONS, force_steps, hyperextension_limit_deg
 
 import exufinger as ef
 from exufinger.cli.app import main
@@ -36,9 +36,9 @@ def test_the_pulley_experiments_are_the_refused_ones():
 
 def _arm_ropes(params) -> MomentArmRopes:
     theta0 = np.radians(params.initial.angles_deg())
-    lengths = {t: routing.reeving(params, t, theta0).length for t in ef.TENDONS}
+    lengths = {t: routing.reeving(params, t, theta0).length for t in PAPER_TENDONS}
     phi = kinematics.segment_poses(params, theta0)
-    return MomentArmRopes(params, [phi[s][1] for s in SEGMENTS[1:]], theta0, lengths)
+    return MomentArmRopes(params, [phi[s][1] for s in SEGMENTS[1:]], theta0, lengths, PAPER_TENDONS)
 
 
 def _assert_linear_length(params, n: int, tolerance: float) -> None:
@@ -48,7 +48,7 @@ def _assert_linear_length(params, n: int, tolerance: float) -> None:
     rng = np.random.default_rng(3)
     for _ in range(n):
         theta = [rng.uniform(max(lo, -1.0), min(hi, 2.5)) for lo, hi in (intervals[k] for k in range(3))]
-        for t in ef.TENDONS:
+        for t in PAPER_TENDONS:
             assert ropes.length(t, theta) == pytest.approx(routing.reeving(params, t, theta).length, abs=tolerance)
 
 
@@ -107,7 +107,7 @@ def test_generalized_forces_are_the_tension_on_the_length_gradient():
         omega = [-q_t[0], q_t[0] - q_t[1], q_t[1] - q_t[2]]
         return {
             t: (ropes.length(t, theta), ropes.tension(t, theta, omega, qq[3 + k], q_t[3 + k]))
-            for k, t in enumerate(ef.TENDONS)
+            for k, t in enumerate(PAPER_TENDONS)
         }
 
     at = lengths(q)
@@ -117,9 +117,9 @@ def test_generalized_forces_are_the_tension_on_the_length_gradient():
         dq = np.zeros(5)
         dq[i] = h
         plus, minus = lengths(q + dq), lengths(q - dq)
-        expected = sum(-at[t][1] * (plus[t][0] - minus[t][0]) / (2 * h) for t in ef.TENDONS)
+        expected = sum(-at[t][1] * (plus[t][0] - minus[t][0]) / (2 * h) for t in PAPER_TENDONS)
         assert forces[i] == pytest.approx(expected, rel=1e-6)
-    for k, t in enumerate(ef.TENDONS):
+    for k, t in enumerate(PAPER_TENDONS):
         assert forces[3 + k] == -at[t][1]
 
 
@@ -148,7 +148,7 @@ def test_moment_arm_ropes_follow_the_reeving_systems(name, run_cache):
     assert arm.stop_reason == reeving.stop_reason and len(arm.time) == len(reeving.time)
     for j in ef.JOINTS:
         assert np.abs(arm[f"theta_{j}_deg"] - reeving[f"theta_{j}_deg"]).max() < ANGLE_TOLERANCE_DEG
-    for t in ef.TENDONS:
+    for t in PAPER_TENDONS:
         assert np.abs(arm[f"tension_{t}"] - reeving[f"tension_{t}"]).max() < TENSION_TOLERANCE_N
         assert np.abs(arm[f"path_length_{t}"] - reeving[f"path_length_{t}"]).max() < LENGTH_TOLERANCE_M
         assert (arm[f"slack_{t}"] != reeving[f"slack_{t}"]).sum() <= 1  # at most the take-up sample differs
@@ -198,7 +198,7 @@ def test_python_and_symbolic_moment_arm_ropes_agree():
     assert len(python.time) == len(symbolic.time)
     for sig in ("theta_MCP_deg", "theta_PIP_deg", "theta_DIP_deg"):
         assert np.abs(python[sig] - symbolic[sig]).max() < 1e-7
-    for t in ef.TENDONS:
+    for t in PAPER_TENDONS:
         assert np.abs(python[f"tension_{t}"] - symbolic[f"tension_{t}"]).max() < 1e-6
 
 

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from helpers import PAPER_TENDONS
 
 import exufinger as ef
 from exufinger.simulation import scenarios
@@ -32,7 +33,7 @@ def test_scenario_reaches_stop_rule(name, run_cache):
 def test_tension_never_negative_beyond_regularisation(name, run_cache):
     r = run_cache(name)
     reg = r.params.rope.regularization_force
-    for t in ef.TENDONS:
+    for t in PAPER_TENDONS:
         assert r[f"tension_{t}"].min() >= -reg * (1 + 1e-9)
 
 
@@ -43,7 +44,7 @@ def test_taut_rope_follows_prescribed_shortening(name, run_cache):
     r = run_cache(name)
     p = r.params
     settle = int(round(0.020 / p.simulation.output_interval))
-    for t in ef.TENDONS:
+    for t in PAPER_TENDONS:
         taut = r[f"tension_{t}"] > 1e-3
         settled = np.array([taut[max(0, k - settle) : k + 1].all() and k >= settle for k in range(len(taut))])
         gap = r[f"shortening_{t}"] - p.tendon.get(t).slack - r[f"excursion_{t}"]
@@ -66,7 +67,7 @@ def test_overrides_reach_the_model():
     fast = ef.simulate("fig6-passive", overrides={"tendon.FDS.speed": 0.05, "tendon.FDP.speed": 0.06})
     slow = ef.simulate("fig6-passive")
     assert fast.t_stop < slow.t_stop
-    assert fast.params.tendon.FDS.speed == 0.05
+    assert fast.params.tendon["FDS"].speed == 0.05
 
 
 def test_no_pulleys_1x_lets_fdp_go_slack(run_cache):

@@ -3,6 +3,7 @@ shows what the paper reports qualitatively, with the tolerances of docs/MUSCLE.m
 
 import numpy as np
 import pytest
+from helpers import PAPER_TENDONS
 
 import exufinger as ef
 from exufinger.simulation import scenarios
@@ -14,8 +15,9 @@ STIMULATION = scenarios.names("stimulation")
 def test_the_groups_split_the_registry():
     assert set(STIMULATION) == {"fig8-stimulation", "fds-stimulation", "fdp-stimulation"}
     assert not set(STIMULATION) & set(scenarios.names("reproduction"))
-    assert scenarios.names() == scenarios.names("reproduction") + STIMULATION
-    with pytest.raises(ValueError, match="known: reproduction, stimulation"):
+    assert scenarios.names() == scenarios.names("reproduction") + STIMULATION + scenarios.names("extensor")
+    assert scenarios.names("extensor") == ["flex-extend"]
+    with pytest.raises(ValueError, match="known: reproduction, stimulation, extensor"):
         scenarios.names("muscles")
 
 
@@ -30,7 +32,7 @@ def test_a_stimulation_run_flexes_and_returns_to_rest_inside_the_joint_ranges(na
         assert flexion > 5.0, (j, flexion)
         assert r[f"theta_{j}_deg"].max() < p.joint_limits.joint(j).flexion_deg - 1.0  # never at the joint end
         assert abs(end[j] - start[j]) < 1.0  # current back to 0: the relaxed posture again
-    for tn in ef.TENDONS:
+    for tn in PAPER_TENDONS:
         stimulated = tn.lower() in name or name.startswith("fig8")
         assert (r[f"muscle_force_{tn}"].max() > 0.1) == stimulated
         assert r[f"activation_{tn}"].max() <= r[f"excitation_{tn}"].max() + 1e-12

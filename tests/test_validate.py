@@ -2,11 +2,13 @@
 checks report what the model gives; these tests pin the findings the docs state and the report's form."""
 
 import json
+import math
 import subprocess
 import sys
 
 import pytest
 
+import exufinger as ef
 from exufinger.studies import validate
 
 
@@ -25,11 +27,12 @@ def test_the_report_is_written_whole(report):
     out, checks = report
     assert sorted(p.name for p in out.iterdir()) == sorted(validate.OUTPUTS)
     record = json.loads((out / "validation.json").read_text())
-    assert len(record["checks"]) == len(checks) == 2 * (6 + 1 + 3)
+    # per preset: 9 single-tendon shares (FDS, FDP, EDC), 9 excursions, the order, 3 stimulation rows
+    assert len(record["checks"]) == len(checks) == 2 * (9 + 9 + 1 + 3)
     text = (out / "VALIDATION.md").read_text()
     for preset in ("paper", "physiological"):
         passed = sum(c.passed for c in checks if c.preset == preset)
-        assert f"| {preset} | {passed} of 10 |" in text
+        assert f"| {preset} | {passed} of 22 |" in text
 
 
 def test_fds_alone_moves_the_dip_only_with_the_papers_reading(report):
@@ -44,6 +47,26 @@ def test_the_moment_arm_order_holds_only_in_the_physiological_preset(report):
     _, checks = report
     assert not _check(checks, "paper", "PIP moment arm FDP > FDS").passed
     assert _check(checks, "physiological", "PIP moment arm FDP > FDS").passed
+
+
+def test_the_extensor_is_checked_only_where_a_preset_has_one(report):
+    _, checks = report
+    paper = [c for c in checks if c.preset == "paper" and c.quantity.startswith("EDC")]
+    assert len(paper) == 6 and all(c.model == "no such tendon" and not c.passed for c in paper)
+    share = _check(checks, "physiological", "EDC share of MCP")
+    assert share.passed and "extension" in share.note  # EDC alone extends the finger
+    excursion = _check(checks, "physiological", "EDC excursion over MCP 0-90 deg")
+    assert excursion.model < 0.0  # flexion lengthens the extensor
+
+
+def test_constant_moment_arms_give_the_arm_times_90_degrees_of_excursion(report):
+    _, checks = report
+    p = ef.default_params("physiological")
+    for tendon in ("FDS", "FDP", "EDC"):
+        for joint in p.tendon[tendon].crossed():
+            c = _check(checks, "physiological", f"{tendon} excursion over {joint} 0-90 deg")
+            expected = 1e3 * p.tendon[tendon].sign() * p.tendon[tendon].moment_arm[joint] * math.pi / 2
+            assert c.model == pytest.approx(expected, abs=0.006), (tendon, joint)
 
 
 def test_shares_add_up_to_the_whole_flexion(report):
@@ -64,4 +87,4 @@ def test_the_command_line_prints_one_line_per_check(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.strip().splitlines()
-    assert len(lines) == 11 and "checks passed; report:" in lines[-1]
+    assert len(lines) == 23 and "checks passed; report:" in lines[-1]

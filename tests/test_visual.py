@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-from helpers import hyperextension_limit_deg  # noqa: E402
+from helpers import PAPER_TENDONS, hyperextension_limit_deg  # noqa: E402
 from matplotlib import animation  # noqa: E402
 from PIL import Image  # noqa: E402
 
@@ -51,7 +51,7 @@ def test_reeving_length_equals_exudyn_rope_length(pulleys):
     for angles in rng.uniform(-15.0, 100.0, size=(6, 3)):
         p = _posture(base, angles)
         model = ef.build_model(p)
-        for t in ef.TENDONS:
+        for t in PAPER_TENDONS:
             r = routing.reeving(p, t, np.radians(angles))
             assert r.length == pytest.approx(model.initial_path_length[t], abs=1e-12)
             assert set(r.wraps) == {el.joint for el in tendon_path(p, t) if el.kind == "sheave"}
@@ -98,7 +98,7 @@ def test_overlapping_path_elements_raise_with_the_tendon():
 
 def test_tendon_polyline_runs_palmar_from_anchor_to_insertion():
     p = ef.default_params()
-    for t in ef.TENDONS:
+    for t in PAPER_TENDONS:
         path = tendon_path(p, t)
         world = world_points(p, np.zeros(3), path)
         line = visual.tendon_polyline(p, t, np.zeros(3))
@@ -129,8 +129,8 @@ def test_draw_posture_shows_removed_pulleys(fig5):
     ax7 = visual.draw_posture(p7, {j: 0.3 for j in ef.JOINTS})
     assert "removed pulley" in [t.get_text() for t in ax7.get_legend().get_texts()]
     removed = visual.removed_elements(p7)
-    assert {el.segment for t in ef.TENDONS for el in removed[t] if el.kind == "guide"} == {"proximal"}
-    assert {el.joint for t in ef.TENDONS for el in removed[t] if el.kind == "sheave"} == {"PIP"}
+    assert {el.segment for t in PAPER_TENDONS for el in removed[t] if el.kind == "guide"} == {"proximal"}
+    assert {el.joint for t in PAPER_TENDONS for el in removed[t] if el.kind == "sheave"} == {"PIP"}
     with pytest.raises(ValueError, match="three finite joint angles"):
         visual.draw_posture(p7, [0.1, 0.2])
 

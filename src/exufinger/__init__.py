@@ -1,4 +1,5 @@
-"""exufinger: the Kamper, Hornby & Rymer (2002) index-finger model in Exudyn, with FDS/FDP tendons.
+"""exufinger: the Kamper, Hornby & Rymer (2002) index-finger model in Exudyn, with its tendons as data (FDS and
+FDP in the paper preset, and the extensor EDC in the physiological one).
 
 Data flow: :mod:`.params` (frozen dataclasses, packaged TOML defaults) -> :mod:`.model` (the Exudyn build)
 -> :mod:`.simulation` (scenarios, stepper, runner) -> :class:`Result` (time plus named arrays) ->
@@ -21,7 +22,6 @@ _EXPORTS = {
     "build_model": "exufinger.model.build",
     "Stepper": "exufinger.simulation.stepper",
     "JOINTS": "exufinger.params",
-    "TENDONS": "exufinger.params",
     "ParameterError": "exufinger.params",
     "Params": "exufinger.params",
     "default_params": "exufinger.params",
@@ -38,7 +38,7 @@ _EXPORTS = {
 }
 
 __all__ = [
-    "FingerModel", "SimulationError", "build_model", "Stepper", "JOINTS", "TENDONS", "ParameterError", "Params",
+    "FingerModel", "SimulationError", "build_model", "Stepper", "JOINTS", "ParameterError", "Params",
     "default_params", "load_params", "to_dict", "validate", "with_overrides", "Result", "SIGNAL_UNITS",
     "UnknownScenario", "run_params", "scenario_params", "simulate", "__version__",
 ]  # fmt: skip
@@ -47,7 +47,6 @@ if TYPE_CHECKING:
     from exufinger.model.build import FingerModel, SimulationError, build_model
     from exufinger.params import (
         JOINTS,
-        TENDONS,
         ParameterError,
         Params,
         default_params,

@@ -6,12 +6,15 @@ The packaged defaults (``data/kamper2002.toml``) cite their source, value by val
 
 from __future__ import annotations
 
+import collections.abc
 import copy
 import dataclasses
 import json
 import math
 import os
+import re
 import tomllib
+import typing
 from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
@@ -21,11 +24,12 @@ JOINTS = ("MCP", "PIP", "DIP")
 """Joint names, proximal to distal."""
 SEGMENTS = ("metacarpal", "proximal", "middle", "distal")
 """Segment names, proximal to distal; joint ``JOINTS[i]`` connects ``SEGMENTS[i]`` and ``SEGMENTS[i+1]``."""
-TENDONS = ("FDS", "FDP")
-TENDON_JOINTS = {"FDS": ("MCP", "PIP"), "FDP": ("MCP", "PIP", "DIP")}
-"""The joints each tendon crosses."""
-TENDON_INSERTION = {"FDS": "middle", "FDP": "distal"}
-"""The segment each tendon inserts on."""
+SIDES = ("palmar", "dorsal")
+"""The side of the finger a tendon runs on: 'palmar' (a flexor: pulling it flexes the joints it crosses) or
+'dorsal' (an extensor: pulling it extends them)."""
+TENDON_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
+"""A tendon's name: a letter, then letters, digits or underscores (it becomes part of signal and FMU variable
+names, e.g. ``tension_FDS``)."""
 
 DEFAULTS_RESOURCE = "kamper2002.toml"
 
@@ -125,25 +129,42 @@ class Passive:
 
 @dataclass(frozen=True)
 class Tendon:
-    """An extrinsic flexor modelled as a rope shortened at its proximal end at constant speed."""
+    """A tendon as data: a rope from its anchor on the metacarpal over the joints it crosses (the keys of
+    ``moment_arm``: the MCP, then each joint distal of it in turn) to its insertion on the segment distal of
+    the last of them, on the palmar or the dorsal side. The routing, the ropes, the muscles, the signals,
+    the FMU variables and the drawings all read it; ``[tendon.NAME]`` in a parameter file adds one."""
 
     speed: float = _num(0.0, 1.0, "m/s")
-    """Shortening speed of the proximal end [m/s]."""
+    """Length drive: shortening speed of the proximal end [m/s] (``length_drive = 'shortened'``)."""
     slack: float = _num(0.0, 0.01, "m")
     """Initial slack: rope rest length minus path length at t = 0 [m]."""
     insertion_x: float = _num(0.0, 0.05, "m")
     """Insertion on its segment, distance from that segment's proximal joint centre [m]."""
     moment_arm: Mapping[str, float] = field(metadata={"unit": "m", "range": (0.001, 0.03)})
     """Joint radius per crossed joint: distance from the joint centre to the rope [m]."""
+    side: str = _choice(*SIDES)
+    """'palmar' (a flexor) or 'dorsal' (an extensor, always a moment-arm rope: see exufinger.model.ropes)."""
+    length_drive: str = _choice("shortened", "free")
+    """In the length drive: 'shortened' at ``speed`` (the paper's flexors) or 'free' (its proximal end is
+    not held: the rope carries no tension beyond the drive coordinate's small inertia, an unloaded muscle)."""
 
+    def crossed(self) -> tuple[str, ...]:
+        """The joints it crosses, proximal to distal."""
+        arms = self.moment_arm if isinstance(self.moment_arm, Mapping) else {}
+        return tuple(j for j in JOINTS if j in arms)
 
-@dataclass(frozen=True)
-class Tendons:
-    FDS: Tendon
-    FDP: Tendon
+    def insertion(self) -> str:
+        """The segment it inserts on: the one distal of the last crossed joint."""
+        return SEGMENTS[len(self.crossed())]
 
-    def get(self, name: str) -> Tendon:
-        return getattr(self, name)
+    def sign(self) -> float:
+        """+1 for a palmar tendon (pulling it in flexes), -1 for a dorsal one."""
+        return 1.0 if self.side == "palmar" else -1.0
+
+    def flexion_arms(self) -> tuple[float, float, float]:
+        """Path shortening per radian of flexion at (MCP, PIP, DIP) [m/rad]: the moment arm, negative on the
+        dorsal side, 0 where it does not cross."""
+        return tuple(self.sign() * float(self.moment_arm.get(j, 0.0)) for j in JOINTS)  # type: ignore[return-value]
 
 
 @dataclass(frozen=True)
@@ -177,15 +198,6 @@ class Muscle:
 
 
 @dataclass(frozen=True)
-class Muscles:
-    FDS: Muscle
-    FDP: Muscle
-
-    def get(self, name: str) -> Muscle:
-        return getattr(self, name)
-
-
-@dataclass(frozen=True)
 class Stimulation:
     """Recruitment curve of electrical stimulation: excitation (0..1) from the stimulation current [mA] at the
     paper's pulse width and frequency (300 us, 30 Hz), a smooth S-curve between a threshold and a saturation
@@ -204,41 +216,47 @@ commanded tension), 'excitation' (pulled by a Hill-type muscle at a commanded ex
 MUSCLE_MODES = ("excitation", "stimulation")
 """The drive modes in which the muscles pull the ropes."""
 DRIVE_TABLE_UNITS = {"force": "N", "excitation": "1", "stimulation": "mA"}
-"""Unit of the ``drive.FDS`` / ``drive.FDP`` table values per drive mode (the length drive does not read them)."""
+"""Unit of the ``drive.<tendon>`` table values per drive mode (the length drive does not read them)."""
 DRIVE_TABLE_RANGE = {"force": (0.0, 1000.0), "excitation": (0.0, 1.0), "stimulation": (0.0, 100.0)}
 """Allowed range of the table values per drive mode."""
+
+
+Table = tuple[tuple[float, float], ...]
+NO_COMMAND: Table = ((0.0, 0.0),)
+"""The table of a tendon the drive section does not list: 0 at all times."""
 
 
 @dataclass(frozen=True)
 class DriveSchedule:
     """What drives the ropes. ``mode``: 'length' (the paper: proximal ends shortened at ``tendon.*.speed``),
     'force' (tension per tendon [N]), 'excitation' (muscle excitation per muscle, 0..1) or 'stimulation'
-    (stimulation current per muscle [mA], through the recruitment curve ``stimulation``). The tables ``FDS``
-    and ``FDP`` give the value of the last three modes as a function of time: [[t_s, value], ...] with
-    increasing times, linear between the points, held before the first and after the last (one point: a
-    constant)."""
+    (stimulation current per muscle [mA], through the recruitment curve ``stimulation``). ``tables``: per
+    tendon (the keys ``drive.<tendon>`` of a parameter file), the value of the last three modes as a
+    function of time: [[t_s, value], ...] with increasing times, linear between the points, held before the
+    first and after the last (one point: a constant); a tendon without a table gets 0."""
 
     mode: str = _choice(*DRIVE_MODES)
-    FDS: tuple[tuple[float, float], ...] = field(default=((0.0, 0.0),), metadata={"table": True})
-    FDP: tuple[tuple[float, float], ...] = field(default=((0.0, 0.0),), metadata={"table": True})
+    tables: Mapping[str, Table] = field(default_factory=dict, metadata={"rest": True, "table": True})
 
-    def table(self, tendon: str) -> tuple[tuple[float, float], ...]:
-        return getattr(self, tendon)
+    def table(self, tendon: str) -> Table:
+        return self.tables.get(tendon, NO_COMMAND)
 
 
-def musculotendon_start_length(muscle: Muscle, moment_arm: Mapping[str, float], angles_rad: Any) -> float:
-    """Musculotendon length [m] at the initial posture ``angles_rad`` (MCP, PIP, DIP): the length at the zero
-    posture minus each crossed joint's moment arm times its angle."""
-    return muscle.length_at_zero_posture - sum(moment_arm.get(j, 0.0) * float(a) for j, a in zip(JOINTS, angles_rad))
+def musculotendon_start_length(muscle: Muscle, tendon: Tendon, angles_rad: Any) -> float:
+    """Musculotendon length [m] at the posture ``angles_rad`` (MCP, PIP, DIP) [rad]: the length at the zero
+    posture minus the tendon's path shortening, :meth:`Tendon.flexion_arms` times the angles."""
+    return muscle.length_at_zero_posture - sum(a * float(q) for a, q in zip(tendon.flexion_arms(), angles_rad))
 
 
 def drive_tables_from_csv(path: str | Path) -> dict[str, list[list[float]]]:
-    """The drive tables in a CSV file with the header ``time,FDS,FDP`` (time [s], values in the drive mode's
-    unit), as overrides ``{"drive.FDS": [[t, v], ...], "drive.FDP": ...}``. Raises ParameterError naming the
-    file, the line and the column for anything else."""
+    """The drive tables in a CSV file with the header ``time,<tendon>,...`` (e.g. ``time,FDS,FDP``; time [s],
+    values in the drive mode's unit), as overrides ``{"drive.FDS": [[t, v], ...], ...}``. Raises
+    ParameterError naming the file, the line and the column for anything else (a column that names no
+    tendon of the parameters is refused when the overrides are applied)."""
     import csv
 
     where = f"drive CSV {path}"
+    expected = "expected the header time,<tendon>,..., e.g. time,FDS,FDP"
     try:
         if not os.path.isfile(path):
             raise ParameterError([f"{where}: not a regular file"])
@@ -249,19 +267,19 @@ def drive_tables_from_csv(path: str | Path) -> dict[str, list[list[float]]]:
     except (OSError, UnicodeDecodeError) as exc:
         raise ParameterError([f"{where}: cannot be read ({getattr(exc, 'strerror', None) or exc})"]) from None
     if not rows:
-        raise ParameterError([f"{where}: empty (expected the header time,{','.join(TENDONS)})"])
+        raise ParameterError([f"{where}: empty ({expected})"])
     header = [h.strip() for h in rows[0]]
     twice = sorted({c for c in header if header.count(c) > 1})
     if twice:
         raise ParameterError([f"{where}: column(s) {', '.join(twice)} given twice"])
-    missing = [c for c in ("time", *TENDONS) if c not in header]
-    unknown = [c for c in header if c not in ("time", *TENDONS)]
-    if missing or unknown:
-        problem = f"missing column(s) {', '.join(missing)}" if missing else f"unknown column(s) {', '.join(unknown)}"
-        raise ParameterError([f"{where}: {problem} (expected the header time,{','.join(TENDONS)})"])
+    names = [c for c in header if c != "time"]
+    bad = [c for c in names if not TENDON_NAME.fullmatch(c)]
+    if "time" not in header or not names or bad:
+        problem = f"column(s) {', '.join(map(repr, bad))} are no tendon names" if bad else "missing columns"
+        raise ParameterError([f"{where}: {problem} ({expected})"])
     if len(rows) - 1 > MAX_TABLE_POINTS:
         raise ParameterError([f"{where}: {len(rows) - 1} rows, more than {MAX_TABLE_POINTS}"])
-    tables: dict[str, list[list[float]]] = {f"drive.{tn}": [] for tn in TENDONS}
+    tables: dict[str, list[list[float]]] = {f"drive.{tn}": [] for tn in names}
     for line, row in enumerate(rows[1:], 2):
         if not row or all(not c.strip() for c in row):
             continue
@@ -275,9 +293,9 @@ def drive_tables_from_csv(path: str | Path) -> dict[str, list[list[float]]]:
                 raise ParameterError(
                     [f"{where}, line {line}, column {name}: {text.strip()!r} is not a number"]
                 ) from None
-        for tn in TENDONS:
+        for tn in names:
             tables[f"drive.{tn}"].append([values["time"], values[tn]])
-    if not tables[f"drive.{TENDONS[0]}"]:
+    if not tables[f"drive.{names[0]}"]:
         raise ParameterError([f"{where}: no data rows"])
     return tables
 
@@ -394,16 +412,23 @@ class Params:
     segment: Segments
     geometry: Geometry
     passive: Passive
-    tendon: Tendons
+    tendon: Mapping[str, Tendon]
+    """The tendons by name, in the order of the parameter file (paper preset: FDS, FDP)."""
     rope: Rope
     routing: Routing
     initial: Initial
     simulation: Simulation
     joint_limits: JointLimits
-    muscle: Muscles
+    muscle: Mapping[str, Muscle]
+    """The muscle of each tendon by the tendon's name (needed in the muscle drives only)."""
     stimulation: Stimulation
     drive: DriveSchedule
     citation: str = ""
+
+    @property
+    def tendons(self) -> tuple[str, ...]:
+        """The tendon names, in order."""
+        return tuple(self.tendon)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -411,18 +436,29 @@ class Params:
 
 
 def to_dict(params: Params) -> dict[str, Any]:
-    """Plain nested dict (JSON/TOML friendly) of a parameter set."""
+    """Plain nested dict (JSON/TOML friendly) of a parameter set; every tendon has its drive table."""
 
     def conv(obj: Any) -> Any:
         if dataclasses.is_dataclass(obj):
-            return {f.name: conv(getattr(obj, f.name)) for f in fields(obj)}
+            out = {}
+            for f in fields(obj):
+                value = conv(getattr(obj, f.name))
+                if f.metadata.get("rest"):
+                    out.update(value)  # the table's other keys (drive.<tendon>)
+                else:
+                    out[f.name] = value
+            return out
         if isinstance(obj, Mapping):
             return {k: conv(v) for k, v in obj.items()}
         if isinstance(obj, tuple):
             return [conv(v) for v in obj]
         return obj
 
-    return conv(params)
+    data = conv(params)
+    if isinstance(params.tendon, Mapping) and isinstance(data.get("drive"), dict):
+        for name in params.tendon:
+            data["drive"].setdefault(name, conv(NO_COMMAND))
+    return data
 
 
 ADDED_LATER: dict[str, Any] = {
@@ -440,10 +476,23 @@ ADDED_LATER: dict[str, Any] = {
     "muscle": "packaged",
     "stimulation": "packaged",
     "drive": "packaged",
+    # tendons as data: every tendon before was a flexor shortened in the length drive
+    "tendon.*.side": "palmar",
+    "tendon.*.length_drive": "shortened",
 }
 """Keys added after parameter files (and FMUs, which pack one) were first written, with the value that
-reproduces what the model did before the key existed ('packaged': the paper preset's value). A file without
-such a key loads with this value; every other key must be present."""
+reproduces what the model did before the key existed ('packaged': the paper preset's value; '*' stands for
+any tendon's name). A file without such a key loads with this value; every other key must be present."""
+
+
+def _later_key(key: str) -> str | None:
+    """The :data:`ADDED_LATER` entry for the dotted ``key`` (exact, or with its tendon name as '*'), or None."""
+    if key in ADDED_LATER:
+        return key
+    parts = key.split(".")
+    if len(parts) == 3 and parts[0] == "tendon" and f"tendon.*.{parts[2]}" in ADDED_LATER:
+        return f"tendon.*.{parts[2]}"
+    return None
 
 
 def _added_later(key: str) -> Any:
@@ -460,10 +509,19 @@ def _build(cls: type, data: Any, path: str) -> Any:
     if not isinstance(data, Mapping):
         raise ParameterError([f"{path or 'parameters'}: expected a table, got {data!r}"])
     known = {f.name: f for f in fields(cls)}
+    rest = next((f.name for f in known.values() if f.metadata.get("rest")), None)
+    if rest is not None:  # a table whose other keys are one field (drive.<tendon>)
+        data = {k: v for k, v in data.items() if k in known and k != rest} | {
+            rest: {k: v for k, v in data.items() if k not in known}
+        }
     unknown = sorted(set(data) - set(known), key=str)
     if unknown:
         raise ParameterError([f"{_join(path, str(k))}: unknown key (known: {', '.join(known)})" for k in unknown])
-    later = {k: _added_later(_join(path, k)) for k in known if k not in data and _join(path, k) in ADDED_LATER}
+    later = {}
+    for k in known:
+        entry = _later_key(_join(path, k))
+        if k not in data and entry is not None:
+            later[k] = _added_later(entry)
     data = {**data, **later}
     missing = [
         k
@@ -477,21 +535,49 @@ def _build(cls: type, data: Any, path: str) -> Any:
         f = known[name]
         sub = _join(path, name)
         ftype = _resolve_type(cls, f)
+        entries = _named_tables(ftype)
         if isinstance(ftype, type) and dataclasses.is_dataclass(ftype):
             kwargs[name] = _build(ftype, value, sub)
+        elif entries is not None:
+            kwargs[name] = _build_named(entries, value, sub)
         elif isinstance(value, list):
             kwargs[name] = tuple(tuple(v) if isinstance(v, list) else v for v in value)
         elif isinstance(value, Mapping):
-            kwargs[name] = dict(value)
+            kwargs[name] = {k: _tuples(v) for k, v in value.items()} if f.metadata.get("rest") else dict(value)
         else:
             kwargs[name] = value
     return cls(**kwargs)
 
 
+def _tuples(value: Any) -> Any:
+    """Nested lists as nested tuples (a drive table)."""
+    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
+
+
+def _named_tables(ftype: Any) -> type | None:
+    """For a field typed ``Mapping[str, X]`` with X a parameter dataclass (the tendons, the muscles): X."""
+    if typing.get_origin(ftype) is not collections.abc.Mapping:
+        return None
+    value_type = typing.get_args(ftype)[1]
+    return value_type if isinstance(value_type, type) and dataclasses.is_dataclass(value_type) else None
+
+
+def _build_named(cls: type, data: Any, path: str) -> dict[str, Any]:
+    """A table of named ``cls`` tables (``[tendon.FDS]``, ``[tendon.FDP]``, ...), in the file's order."""
+    if not isinstance(data, Mapping):
+        raise ParameterError([f"{path}: expected a table of named {cls.__name__} tables, got {brief_repr(data)}"])
+    bad = [k for k in data if not isinstance(k, str) or not TENDON_NAME.fullmatch(k)]
+    if bad:
+        raise ParameterError(
+            [f"{path}.{k}: not a tendon name (a letter, then up to 31 letters, digits or _)" for k in bad]
+        )
+    return {k: _build(cls, v, f"{path}.{k}") for k, v in data.items()}
+
+
 def _resolve_type(cls: type, f: dataclasses.Field) -> Any:
     hints = _TYPE_HINTS.get(cls)
     if hints is None:  # get_type_hints is slow: once per class
-        hints = _TYPE_HINTS[cls] = __import__("typing").get_type_hints(cls)
+        hints = _TYPE_HINTS[cls] = typing.get_type_hints(cls)
     return hints[f.name]
 
 
@@ -552,8 +638,15 @@ def _validate_fields(obj: Any, path: str) -> list[str]:
         p = _join(path, f.name)
         meta = f.metadata
         declared = _resolve_type(type(obj), f)
+        entries = _named_tables(declared)
         if isinstance(declared, type) and dataclasses.is_dataclass(declared) and not isinstance(v, declared):
             problems.append(f"{p} = {v!r}: expected a table of {declared.__name__} parameters")
+        elif entries is not None:
+            if not isinstance(v, Mapping) or not all(isinstance(e, entries) for e in v.values()):
+                problems.append(f"{p} = {brief_repr(v)}: expected a table of named {entries.__name__} tables")
+            else:
+                for name, e in v.items():
+                    problems += _validate_fields(e, _join(p, str(name)))
         elif dataclasses.is_dataclass(v):
             problems += _validate_fields(v, p)
         elif "choices" in meta:
@@ -607,7 +700,12 @@ def _drive_problems(params: Params) -> list[str]:
     drive = params.drive
     lo, hi = DRIVE_TABLE_RANGE.get(drive.mode, (-math.inf, math.inf))
     unit = DRIVE_TABLE_UNITS.get(drive.mode, "")
-    for tn in TENDONS:
+    if not isinstance(drive.tables, Mapping):
+        return [f"drive.tables = {brief_repr(drive.tables)}: expected a table of drive tables by tendon"]
+    for tn in drive.tables:
+        if tn not in params.tendon:
+            problems.append(f"drive.{tn}: no tendon {tn} (tendons: {', '.join(params.tendons)})")
+    for tn in params.tendons:
         path = f"drive.{tn}"
         table = drive.table(tn)
         if not isinstance(table, (tuple, list)) or not table or len(table) > MAX_TABLE_POINTS:
@@ -649,21 +747,30 @@ def brief_repr(value: Any, limit: int = 80) -> str:
 def _muscle_problems(params: Params) -> list[str]:
     """In the muscle drives, each muscle's fibres must have a length at the initial posture (musculotendon
     length above the tendon)."""
-    problems: list[str] = []
+    problems = [
+        f"muscle.{tn}: no tendon {tn} (tendons: {', '.join(params.tendons)})"
+        for tn in params.muscle
+        if tn not in params.tendon
+    ]
     if params.drive.mode not in MUSCLE_MODES:
         return problems
+    problems += [
+        f"muscle.{tn}: missing (drive.mode = {params.drive.mode!r} pulls every tendon with its muscle)"
+        for tn in params.tendons
+        if tn not in params.muscle
+    ]
     angles = params.initial.angles_deg()
-    if not all(_usable(a) for a in angles):
-        return problems  # reported by the field checks
+    if problems or not all(_usable(a) for a in angles):
+        return problems  # (bad angles are reported by the field checks)
     theta0 = [math.radians(a) for a in angles]
-    for tn in TENDONS:
-        m, tendon = params.muscle.get(tn), params.tendon.get(tn)
+    for tn in params.tendons:
+        m, tendon = params.muscle[tn], params.tendon[tn]
         if not isinstance(tendon.moment_arm, Mapping):
             continue
         values = (m.length_at_zero_posture, m.tendon_slack_length, *tendon.moment_arm.values())
         if not all(_usable(v) for v in values):
             continue
-        start = musculotendon_start_length(m, tendon.moment_arm, theta0)
+        start = musculotendon_start_length(m, tendon, theta0)
         if start <= m.tendon_slack_length:
             problems.append(
                 f"muscle.{tn}.length_at_zero_posture = {m.length_at_zero_posture!r}: the musculotendon length at the "
@@ -683,21 +790,28 @@ def _segment_problems(params: Params) -> list[str]:
 
 
 def _tendon_problems(params: Params) -> list[str]:
+    if not params.tendon:
+        return ["tendon: no tendon (the model needs at least one)"]
     problems: list[str] = []
-    for tname in TENDONS:
-        t = params.tendon.get(tname)
+    for tname, t in params.tendon.items():
         arms = t.moment_arm
-        if not isinstance(arms, Mapping) or set(arms) != set(TENDON_JOINTS[tname]):
-            problems.append(f"tendon.{tname}.moment_arm = {arms!r}: expected keys {', '.join(TENDON_JOINTS[tname])}")
-        else:
-            meta = {"range": (0.001, 0.03), "unit": "m"}
-            for j in TENDON_JOINTS[tname]:
-                problems += _check_number(f"tendon.{tname}.moment_arm.{j}", arms[j], meta)
-        seg_len = params.segment.phalanx(TENDON_INSERTION[tname]).length
+        crossed = t.crossed()
+        contiguous = bool(crossed) and crossed == JOINTS[: len(crossed)]
+        if not isinstance(arms, Mapping) or not contiguous or set(arms) != set(crossed):
+            problems.append(
+                f"tendon.{tname}.moment_arm = {brief_repr(arms)}: expected the joints it crosses, from the MCP on "
+                f"({', '.join(' and '.join(JOINTS[:k]) for k in range(1, len(JOINTS) + 1))})"
+            )
+            continue
+        meta = {"range": (0.001, 0.03), "unit": "m"}
+        for j in crossed:
+            problems += _check_number(f"tendon.{tname}.moment_arm.{j}", arms[j], meta)
+        segment = t.insertion()
+        seg_len = params.segment.phalanx(segment).length
         if _usable(t.insertion_x) and _usable(seg_len) and t.insertion_x > seg_len:
             problems.append(
                 f"tendon.{tname}.insertion_x = {t.insertion_x!r}: out of range "
-                f"(allowed [0, {seg_len:g}] m, the {TENDON_INSERTION[tname]} segment's length)"
+                f"(allowed [0, {seg_len:g}] m, the {segment} segment's length)"
             )
     return problems
 

@@ -23,14 +23,13 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from exufinger.model.colours import TENDON_RGBA
+from exufinger.model.colours import tendon_rgba
 from exufinger.model.kinematics import joint_centres, segment_poses, to_world, world_points
 from exufinger.model.routing import PathElement, tangent_normal, tendon_path
-from exufinger.params import JOINTS, SEGMENTS, TENDONS, Params, with_overrides
+from exufinger.params import JOINTS, SEGMENTS, Params, with_overrides
 from exufinger.simulation.files import replace_atomically
 from exufinger.simulation.result import Result
 
-TENDON_COLORS = TENDON_RGBA
 ANGLE_STYLES = {"DIP": "-", "PIP": "-.", "MCP": ":"}
 """Line style per joint in angle plots, as in the paper's Figs. 5-7."""
 REMOVED_COLOR = "0.55"
@@ -42,9 +41,13 @@ class VisualError(RuntimeError):
     """A picture cannot be made (missing encoder, no display, time outside the run)."""
 
 
-def _contact_points(p, c, r: float, q, steps_per_rad: float = 8.0) -> list[tuple[float, float]]:
+def _contact_points(p, c, r: float, q, side: float = 1.0, steps_per_rad: float = 8.0) -> list[tuple[float, float]]:
     """Where a rope from ``p`` to ``q`` touches the circle (``c``, ``r``) on its palmar side (the circle on
-    the rope's left), as a polyline; empty if the straight rope misses the circle."""
+    the rope's left; ``side`` -1: the dorsal side, the mirror image), as a polyline; empty if the straight
+    rope misses the circle."""
+    if side < 0:
+        m = lambda pt: (pt[0], -pt[1])  # noqa: E731
+        return [m(pt) for pt in _contact_points(m(p), m(c), r, m(q), 1.0, steps_per_rad)]
     px, py = p
     cx, cy = c
     qx, qy = q
@@ -74,7 +77,7 @@ def tendon_polyline(params: Params, tendon: str, angles, path: Sequence[PathElem
         if path[i].radius == 0.0:
             line.append(pts[i])
         else:
-            line.extend(_contact_points(line[-1], pts[i], path[i].radius, pts[i + 1]))
+            line.extend(_contact_points(line[-1], pts[i], path[i].radius, pts[i + 1], path[i].axis_z))
     return np.array(line)
 
 
@@ -102,7 +105,7 @@ def removed_elements(params: Params) -> dict[str, list[PathElement]]:
     """Per tendon, the path elements the full routing has and ``params`` removes."""
     full = with_overrides(params, {f"routing.pulleys.{s}": True for s in SEGMENTS})
     out = {}
-    for t in TENDONS:
+    for t in params.tendons:
         present = set(tendon_path(params, t))
         out[t] = [el for el in tendon_path(full, t) if el not in present]
     return out
@@ -147,7 +150,7 @@ class _PostureArtists:
         from matplotlib.patches import Circle
 
         self.ax, self.params, self.removed = ax, params, removed
-        self.paths = {t: tendon_path(params, t) for t in TENDONS}
+        self.paths = {t: tendon_path(params, t) for t in params.tendons}
         bone = dict(color="0.78", lw=7, solid_capstyle="round", zorder=1)
         ax.plot([-MM * params.segment.metacarpal.length, 0.0], [0.0, 0.0], **bone)
         self.bones = ax.plot([], [], **bone)[0]
@@ -156,14 +159,14 @@ class _PostureArtists:
             ax.add_patch(Circle((0.0, 0.0), joint_r, fc="white", ec="0.2", lw=1.2, zorder=4)) for _ in JOINTS
         ]
         self.ropes, self.elements = {}, []  # elements: (segment, local position, artist)
-        for t in TENDONS:
-            color = TENDON_COLORS[t]
+        for t in params.tendons:
+            color = tendon_rgba(t, params.tendons)
             self.ropes[t] = ax.plot([], [], color=color, lw=1.6, zorder=3)[0]
             for el in self.paths[t]:
                 self.elements.append((el.segment, el.position, _element_artist(ax, el, color)))
             for el in removed.get(t, []):
                 self.elements.append((el.segment, el.position, _removed_artist(ax, el)))
-        handles = [Line2D([], [], color=TENDON_COLORS[t], lw=1.6, label=t) for t in TENDONS]
+        handles = [Line2D([], [], color=tendon_rgba(t, params.tendons), lw=1.6, label=t) for t in params.tendons]
         if any(removed.values()):
             handles.append(Line2D([], [], color=REMOVED_COLOR, marker="x", ls="--", lw=0.8, label="removed pulley"))
         ax.legend(handles=handles, loc="upper right", fontsize=8, frameon=False)
@@ -181,7 +184,7 @@ class _PostureArtists:
         self.bones.set_data(centres[:, 0], centres[:, 1])
         for k, circle in enumerate(self.joints):
             circle.set_center(centres[k])
-        for t in TENDONS:
+        for t in self.params.tendons:
             line = tendon_polyline(self.params, t, angles, self.paths[t]) * MM
             self.ropes[t].set_data(line[:, 0], line[:, 1])
             self.ropes[t].set_linestyle("--" if slack and slack.get(t) else "-")
@@ -285,7 +288,7 @@ def _animation_figure(result: Result, times: np.ndarray) -> tuple[Any, Callable[
     at ``times[k]`` [s]."""
     import matplotlib.pyplot as plt
 
-    slack = [t for t in TENDONS if f"slack_{t}" in result.signals]
+    slack = [t for t in result.tendons if f"slack_{t}" in result.signals]
     fig, (ax_f, ax_a) = plt.subplots(1, 2, figsize=(10, 4.4), gridspec_kw={"width_ratios": [1.25, 1]})
     finger = _PostureArtists(ax_f, result.params, removed_elements(result.params))
     stamp = ax_f.text(0.02, 0.98, "", transform=ax_f.transAxes, va="top", fontsize=10)
@@ -369,7 +372,7 @@ def _posed_model(result: Result, t: float | None):
         raise VisualError(f"time = {t_run!r} s: outside the run (allowed [{t0:g}, {result.t_stop:g}] s)")
     # a picture only: the reeving ropes, which Exudyn's renderer draws (the moment-arm element has no geometry)
     model = build_model(with_overrides(result.params, {"simulation.rope_model": "reeving"}))
-    shortening = {tn: result.at(f"shortening_{tn}", t_run) for tn in TENDONS if f"shortening_{tn}" in result.signals}
+    shortening = {tn: result.at(f"shortening_{tn}", t_run) for tn in result.tendons}
     model.set_posture(_angles_rad(angles_at(result, t_run)), t_run, shortening)
     return model
 

@@ -11,8 +11,10 @@ import pytest
 import exufinger as ef
 
 CSV_CASES = {
-    "missing column": ("time,FDS\n0,0\n", "missing column(s) FDP"),
-    "unknown column": ("time,FDS,FDP,EDC\n0,0,0,0\n", "unknown column(s) EDC"),
+    "no time column": ("FDS,FDP\n0,0\n", "missing columns (expected the header time,<tendon>,..."),
+    "no tendon column": ("time\n0\n", "missing columns"),
+    "not a tendon name": ("time,FDS,F D P\n0,0,0\n", "column(s) 'F D P' are no tendon names"),
+    "a tendon the parameters lack": ("time,FDS,FDP,EDC\n0,0,0,0\n", "drive.EDC: unknown key (known: mode, FDS, FDP)"),
     "not a number": ("time,FDS,FDP\n0,0,0\n1,x,0\n", "line 3, column FDS: 'x' is not a number"),
     "short row": ("time,FDS,FDP\n0,0\n", "line 2: 2 values, expected 3"),
     "decreasing times": ("time,FDS,FDP\n1,0,0\n0.5,0.1,0.1\n", "drive.FDS[1] = [0.5, 0.1]: times must increase"),
@@ -20,7 +22,7 @@ CSV_CASES = {
     "inf": ("time,FDS,FDP\n0,0,inf\n", "drive.FDP[0] = [0.0, inf]: expected [time_s, value], two finite numbers"),
     "above 1": ("time,FDS,FDP\n0,0,1.5\n", "drive.FDP[0] = [0.0, 1.5]: excitation 1.5 out of range"),
     "negative": ("time,FDS,FDP\n0,-0.1,0\n", "drive.FDS[0] = [0.0, -0.1]: excitation -0.1 out of range"),
-    "empty": ("", "empty (expected the header time,FDS,FDP)"),
+    "empty": ("", "empty (expected the header time,<tendon>,..., e.g. time,FDS,FDP)"),
     "header only": ("time,FDS,FDP\n", "no data rows"),
     "column twice": ("time,FDS,FDP,FDS\n0,0,0,0.9\n", "column(s) FDS given twice"),
 }
@@ -95,7 +97,7 @@ def test_api_tables_are_checked(table, fragment):
     overrides = {"drive.mode": "excitation", "drive.FDS": table}
     if fragment is None:
         p = ef.with_overrides(ef.default_params(), overrides)
-        assert p.drive.FDS == ((0.0, 0.0), (1.0, 0.5))
+        assert p.drive.table("FDS") == ((0.0, 0.0), (1.0, 0.5))
         return
     with pytest.raises(ef.ParameterError) as info:
         ef.with_overrides(ef.default_params(), overrides)

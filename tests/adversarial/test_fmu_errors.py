@@ -187,10 +187,11 @@ def test_an_fmu_built_before_the_step_control_keys_runs_as_it_did(fmus, tmp_path
         data = tomllib.loads(toml)
         for key in ADDED_LATER:
             *tables, name = key.split(".")
-            table = data
-            for t in tables:
-                table = table[t]
-            del table[name]
+            found = [data]
+            for t in tables:  # '*': every tendon
+                found = [f[k] for f in found for k in (f if t == "*" else [t])]
+            for table in found:
+                del table[name]
         return tomli_w.dumps(data)
 
     old = repack(fmus[fmi], tmp_path / "old.fmu", drop_variables, drop_keys)

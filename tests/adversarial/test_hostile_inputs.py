@@ -123,7 +123,10 @@ def test_odd_api_arguments_raise_a_parameter_error(call):
 @pytest.mark.parametrize("table", ["passive", "simulation", "tendon", "routing", "initial", "joint_limits"])
 def test_a_missing_table_is_a_validation_problem(table):
     problems = ef.validate(dataclasses.replace(P, **{table: None}))
-    assert problems == [f"{table} = None: expected a table of {type(getattr(P, table)).__name__} parameters"]
+    if table == "tendon":  # the tendons are a table of named tables
+        assert problems == ["tendon = None: expected a table of named Tendon tables"]
+    else:
+        assert problems == [f"{table} = None: expected a table of {type(getattr(P, table)).__name__} parameters"]
 
 
 # ---------------------------------------------------------------------------------------------- files

@@ -9,6 +9,7 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import PAPER_TENDONS
 
 import exufinger as ef
 from exufinger.simulation import scenarios
@@ -53,7 +54,7 @@ def test_a_tendon_pulled_against_a_locked_finger_is_refused_at_the_tension_bound
             },
         )
     e = info.value
-    assert "more than a tendon can carry" in str(e) and e.where in ef.TENDONS and e.time > 0.0, str(e)
+    assert "more than a tendon can carry" in str(e) and e.where in PAPER_TENDONS and e.time > 0.0, str(e)
     # the refused value is the one above the bound; the partial result ends with the last valid sample
     refused = float(re.search(r"tension ([0-9.e+]+) N", str(e)).group(1))
     assert refused > MAX_TENSION_N and e.partial is not None and e.partial.t_stop < e.time

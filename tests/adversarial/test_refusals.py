@@ -95,7 +95,7 @@ def test_params_as_a_mapping_and_numpy_scalars_work():
         base,
         {"initial.MCP_deg": np.int64(20), "tendon.FDS.speed": np.float64(0.03), "passive.enabled": np.bool_(False)},
     )
-    assert (p.initial.MCP_deg, p.tendon.FDS.speed, p.passive.enabled) == (20, 0.03, False)
+    assert (p.initial.MCP_deg, p.tendon["FDS"].speed, p.passive.enabled) == (20, 0.03, False)
     assert type(p.initial.MCP_deg) is int and type(p.passive.enabled) is bool
     assert ef.simulate("fig5-no-passive", params=to_dict(base)).t_stop == ef.simulate("fig5-no-passive").t_stop
 

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 import exufinger as ef
 from exufinger.cli.app import main
-from exufinger.params import TENDON_JOINTS, ParameterError, to_dict, to_toml, with_overrides
+from exufinger.params import ParameterError, to_dict, to_toml, with_overrides
 from exufinger.simulation.files import write_atomic
 
 PROPERTY = settings(max_examples=60, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
@@ -34,12 +34,16 @@ def _range_fields():
             key = f"{path}.{f.name}" if path else f.name
             if dataclasses.is_dataclass(v):
                 walk(v, key)
+            elif isinstance(v, dict) and v and all(dataclasses.is_dataclass(e) for e in v.values()):
+                for name, e in v.items():  # the named tables: tendons, muscles
+                    walk(e, f"{key}.{name}")
             elif "range" in f.metadata and f.name != "moment_arm":
                 out.append((key, f.metadata["range"], bool(f.metadata.get("lo_open")), f.metadata["unit"]))
 
-    walk(ef.default_params(), "")
-    for tendon, joints in TENDON_JOINTS.items():
-        out += [(f"tendon.{tendon}.moment_arm.{j}", (0.001, 0.03), False, "m") for j in joints]
+    params = ef.default_params()
+    walk(params, "")
+    for tendon, t in params.tendon.items():
+        out += [(f"tendon.{tendon}.moment_arm.{j}", (0.001, 0.03), False, "m") for j in t.crossed()]
     return out
 
 
@@ -116,7 +120,10 @@ def test_a_table_where_a_number_belongs_is_refused():
         with_overrides(ef.default_params(), {"tendon.FDS.speed": {"a": 1}})
     with pytest.raises(ParameterError) as info:
         with_overrides(ef.default_params(), {"tendon.FDS.moment_arm": 0.01})
-    assert info.value.problems == ["tendon.FDS.moment_arm = 0.01: expected keys MCP, PIP"]
+    assert info.value.problems == [
+        "tendon.FDS.moment_arm = 0.01: expected the joints it crosses, from the MCP on (MCP, MCP and PIP, "
+        "MCP and PIP and DIP)"
+    ]
 
 
 @pytest.mark.parametrize(

@@ -38,13 +38,17 @@ COMMAND_GROUPS = (studies, fmu, pictures)
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    items = [{"name": s.name, "description": s.description, "paper": s.paper} for s in scenarios.all_scenarios()]
+    items = [
+        {"name": s.name, "group": s.group, "preset": s.preset, "description": s.description, "paper": s.paper}
+        for s in scenarios.all_scenarios()
+    ]
     if args.json:
         print_json(items)
     else:
         width = max(len(s["name"]) for s in items)
         for s in items:
-            print(f"{s['name']:<{width}}  {s['description']}")
+            preset = "" if s["preset"] == "paper" else f" (preset {s['preset']})"
+            print(f"{s['name']:<{width}}  {s['description']}{preset}")
     return 0
 
 
@@ -79,11 +83,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         ch, fin, cross = summary["change_deg"], summary["final_deg"], summary["stop_crossing"]
         print(f"{args.scenario}: stopped at t = {summary['t_stop']:.3f} s ({summary['stop_reason']}), the last sample")
         for j in ("MCP", "PIP", "DIP"):
-            print(f"  {j}: {fin[j]:7.2f} deg (change {ch[j]:+7.2f} deg)")
+            print(f"  {j}: {_shown(fin[j], 2):7.2f} deg (change {_shown(ch[j], 2):+7.2f} deg)")
         if summary["stop_reason"] == "stop_angle":
             print(
                 f"  interpolated crossing of the stop angle (as in the reproduction report): t = {cross['t']:.3f} s, "
-                + ", ".join(f"{j} {cross['change_deg'][j]:+.2f}" for j in ("MCP", "PIP", "DIP"))
+                + ", ".join(f"{j} {_shown(cross['change_deg'][j], 2):+.2f}" for j in ("MCP", "PIP", "DIP"))
                 + " deg"
             )
         print("  max tension: " + ", ".join(f"{k} {v:.3f} N" for k, v in summary["max_tension_N"].items()))
@@ -114,6 +118,11 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())
 
 
+def _shown(value: float, digits: int) -> float:
+    """``value`` rounded to ``digits`` decimals, a negative zero as zero (no '-0.00' in the output)."""
+    return round(value, digits) + 0.0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="exufinger",
@@ -135,9 +144,9 @@ def _add_model_commands(sub: Any, common: argparse.ArgumentParser) -> None:
     """The subcommands on one scenario: list, run, params."""
     p = sub.add_parser(
         "list",
-        help="list the scenarios (one per experiment of the paper)",
-        description="List the scenarios: one per experiment of the paper (name and what it "
-        "reproduces); run one with `exufinger run NAME`.",
+        help="list the scenarios (the paper's experiments, and a few beyond it)",
+        description="List the scenarios: one per experiment of the paper, plus single-muscle stimulation and "
+        "active extension (name, group and what it reproduces); run one with `exufinger run NAME`.",
     )
     p.add_argument("--json", action="store_true", help="print a JSON list")
     p.set_defaults(func=cmd_list)

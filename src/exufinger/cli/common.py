@@ -20,6 +20,7 @@ from exufinger.params import (
     parse_overrides,
     with_overrides,
 )
+from exufinger.simulation import scenarios
 from exufinger.simulation.runner import scenario_params
 
 EXIT_INPUT = 2
@@ -73,15 +74,17 @@ def common_parent() -> argparse.ArgumentParser:
     return p
 
 
-def base_params(args: argparse.Namespace, defaults: Callable[[str], Params] = default_params) -> Params:
-    """``--params`` if given, else ``defaults(preset)`` for ``--preset`` (default 'paper'); giving both is
-    an error."""
+def base_params(
+    args: argparse.Namespace, defaults: Callable[[str], Params] = default_params, fallback: str = "paper"
+) -> Params:
+    """``--params`` if given, else ``defaults(preset)`` for ``--preset`` (default ``fallback``: 'paper', or a
+    scenario's own preset); giving both is an error."""
     preset = getattr(args, "preset", None)
     if getattr(args, "params", None) is not None:
         if preset is not None:
             raise CliError("--params and --preset both choose the starting parameters: give one of them")
         return load_params(args.params)
-    return defaults(preset or "paper")
+    return defaults(preset or fallback)
 
 
 def overrides_of(args: argparse.Namespace) -> dict[str, Any]:
@@ -97,7 +100,8 @@ def resolved_params(
     """The command's parameters: ``--params`` (or the ``--preset`` from ``defaults``), its ``--set``
     overrides and, if ``scenario`` is given, that scenario's own overrides."""
     if scenario is not None:
-        params = scenario_params(scenario, base_params(args, defaults), overrides_of(args))
+        fallback = scenarios.get(scenario).preset
+        params = scenario_params(scenario, base_params(args, defaults, fallback), overrides_of(args))
     else:
         params = with_overrides(base_params(args, defaults), overrides_of(args))
     if getattr(args, "drive_csv", None) is not None and params.drive.mode == "length":

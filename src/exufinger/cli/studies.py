@@ -25,7 +25,7 @@ from exufinger.cli.common import (
     print_json,
     resolved_params,
 )
-from exufinger.params import DEFAULTS_RESOURCE, JOINTS, TENDON_JOINTS, TENDONS
+from exufinger.params import DEFAULTS_RESOURCE, JOINTS
 from exufinger.simulation.files import ResultFolder, writable_target, write_atomic
 from exufinger.studies import calibrate, moment_arms, reproduce, sweep
 
@@ -289,12 +289,11 @@ def cmd_moment_arms(args: argparse.Namespace) -> int:
     lo, hi = moment_arms.RANGE_DEG
     p = data["posture_deg"]
     print(
-        f"moment arms -dL/dtheta over {lo:g}-{hi:g} deg of flexion [mm] "
+        f"moment arms -dL/dtheta over {lo:g}-{hi:g} deg of flexion [mm] (an extensor's as dL/dtheta) "
         f"(other joints at MCP {p['MCP']:g}, PIP {p['PIP']:g}, DIP {p['DIP']:g} deg)"
     )
-    for tendon in TENDONS:
-        for joint in TENDON_JOINTS[tendon]:
-            c = data["check"][tendon][joint]
+    for tendon, joints in data["check"].items():
+        for joint, c in joints.items():
             lit = "; ".join(f"{v['source']} {_mm(v)}" for v in c["literature"])
             print(
                 f"  {tendon} {joint}: {c['min_mm']:6.2f} - {c['max_mm']:6.2f}   bounds {c['bounds_mm'][0]:.1f}"
@@ -337,7 +336,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
         for c in checks:
             print(
                 f"{'PASS' if c.passed else 'FAIL'}  {c.preset:<13s} {c.data_set:<20s} {c.quantity:<40.40s} "
-                f"published {reproduce.cell(c.published):>6s}  model {reproduce.cell(c.model):>8s} {c.unit}"
+                f"published {reproduce.cell(c.published):>6s}  model {reproduce.cell(c.model):>8s}"
+                + ("" if isinstance(c.model, str) else f" {c.unit}")
             )
         print(
             f"{sum(c.passed for c in checks)}/{len(checks)} checks passed; report: {Path(args.out) / 'VALIDATION.md'}"

@@ -32,10 +32,10 @@ from typing import Any, Mapping
 import exudyn as exu
 import numpy as np
 
-from exufinger.cosim.variables import INPUTS, OUTPUTS, TIME_TOLERANCE
+from exufinger.cosim.variables import OUTPUTS, TIME_TOLERANCE, input_descriptions
 from exufinger.model.build import build_model, check_drive_mode
 from exufinger.model.muscle import recruitment
-from exufinger.params import TENDONS, Params
+from exufinger.params import Params
 from exufinger.simulation.runner import Sampler
 from exufinger.simulation.stepper import Stepper
 
@@ -43,7 +43,8 @@ from exufinger.simulation.stepper import Stepper
 class FingerCoSim:
     """The finger as a co-simulation unit: one model, one persistent solver advanced step by step.
 
-    ``inputs`` holds the current input values (names of :data:`INPUTS`), ``speed`` the internal
+    ``inputs`` holds the current input values (the inputs of its tendons, named as
+    :data:`~exufinger.cosim.variables.INPUTS`), ``speed`` the internal
     shortening speed per tendon [m/s] (initially ``params.tendon.<T>.speed``, length drive only).
     See the module docstring for how the length input is reconstructed inside a step.
     """
@@ -61,9 +62,10 @@ class FingerCoSim:
             self._stepper.finalize()
         self.model = build_model(self.params, self.drive)
         self._stepper = Stepper(self.model)
-        self.inputs: dict[str, float] = {name: 0.0 for name in INPUTS}
-        self.speed: dict[str, float] = {t: self.params.tendon.get(t).speed for t in TENDONS}
-        self._ramp = {t: 0.0 for t in TENDONS}
+        self.tendons = self.params.tendons
+        self.inputs: dict[str, float] = {name: 0.0 for name in input_descriptions(self.tendons)}
+        self.speed: dict[str, float] = {t: self.params.tendon[t].speed for t in self.tendons}
+        self._ramp = {t: 0.0 for t in self.tendons}
         self._previous: tuple[float, dict[str, float]] | None = None
         self._sampler = Sampler(self.model)
         self._after_step()
@@ -81,7 +83,7 @@ class FingerCoSim:
         return self.stepper.t
 
     def set_input(self, name: str, value: float) -> None:
-        """Set input ``name`` (see :data:`INPUTS`) for the coming steps."""
+        """Set input ``name`` (one of :attr:`inputs`) for the coming steps."""
         if name not in self.inputs:
             raise KeyError(f"unknown input {name!r}; known: {', '.join(self.inputs)}")
         value = float(value)
@@ -114,7 +116,7 @@ class FingerCoSim:
         drive = self.model.drive
         t_now = self.time
         if self.drive == "length":
-            for tn in TENDONS:
+            for tn in self.tendons:
                 u = self.inputs[f"shortening_{tn}"]
                 slope = 0.0
                 if self._previous is not None:
@@ -125,14 +127,14 @@ class FingerCoSim:
                 drive.s0[tn], drive.v[tn] = s_now, (target - s_now) / dt
             drive.t0 = t_now
         elif self.drive == "force":
-            for tn in TENDONS:
+            for tn in self.tendons:
                 drive.force[tn] = max(0.0, self.inputs[f"force_{tn}"])
         elif self.drive == "excitation":
-            for tn in TENDONS:
+            for tn in self.tendons:
                 drive.muscles[tn].excitation = min(1.0, max(0.0, self.inputs[f"excitation_{tn}"]))
         else:  # stimulation
             stim = self.params.stimulation
-            for tn in TENDONS:
+            for tn in self.tendons:
                 current = max(0.0, self.inputs[f"stimulation_{tn}"])
                 drive.muscles[tn].excitation = recruitment(current, stim.threshold_mA, stim.saturation_mA)
         if self._previous is None:
@@ -140,9 +142,9 @@ class FingerCoSim:
             # (at t = 0 the Initial configuration is the current one)
             self.stepper.recompute_accelerations()
         self.stepper.advance(t_now + dt)
-        for tn in TENDONS:
+        for tn in self.tendons:
             self._ramp[tn] += self.speed[tn] * dt
-        self._previous = (t_now, {tn: self.inputs[f"shortening_{tn}"] for tn in TENDONS})
+        self._previous = (t_now, {tn: self.inputs[f"shortening_{tn}"] for tn in self.tendons})
         self._after_step()
 
     def _after_step(self) -> None:
@@ -160,7 +162,13 @@ class FingerCoSim:
     def _compute_outputs(self) -> dict[str, float | bool]:
         # the outputs are signals of the same name; the Boolean ones are recorded as 1.0 / 0.0
         row = self._sampler.signals(self.time, self._state)
-        return {name: row[name] == 1.0 if kind == "Boolean" else row[name] for name, (kind, _, _) in OUTPUTS.items()}
+        # a tendon (or muscle) the parameters lack has its outputs at 0 (false): see FMU_TENDONS
+        return {
+            name: (row[name] == 1.0 if kind == "Boolean" else row[name])
+            if name in row
+            else (False if kind == "Boolean" else 0.0)
+            for name, (kind, _, _) in OUTPUTS.items()
+        }
 
     # -- state ---------------------------------------------------------------------------------
     def get_state(self) -> dict[str, Any]:

@@ -9,6 +9,7 @@ from typing import Any, Mapping
 from exufinger.cosim.engine import FingerCoSim
 from exufinger.cosim.variables import (
     FMU_PARAMETERS,
+    FMU_TENDONS,
     INPUTS,
     PARAMETERS,
     fmu_default_params,
@@ -16,7 +17,7 @@ from exufinger.cosim.variables import (
     parameter_value_and_unit,
 )
 from exufinger.model.build import check_drive_mode
-from exufinger.params import DRIVE_TABLE_RANGE, TENDONS, Params, with_overrides
+from exufinger.params import DRIVE_TABLE_RANGE, ParameterError, Params, with_overrides
 from exufinger.simulation.runner import MAX_TENSION_N
 
 MAX_STIMULATION_MA = DRIVE_TABLE_RANGE["stimulation"][1]
@@ -41,8 +42,21 @@ class FmuCore:
 
     def __init__(self, base: Params | None = None):
         self.base = base if base is not None else fmu_default_params()
+        beyond = [t for t in self.base.tendons if t not in FMU_TENDONS]
+        if beyond:
+            raise ParameterError(
+                [
+                    f"tendon.{t}: the FMU has variables for the tendons {', '.join(FMU_TENDONS)} only (append {t}'s "
+                    f"at the end of exufinger/data/fmu_variables.txt: CONTRIBUTING.md)"
+                    for t in beyond
+                ]
+            )
+        self.absent = tuple(t for t in FMU_TENDONS if t not in self.base.tendon)
+        """The FMU tendons its parameters lack: their variables are inert (see FMU_TENDONS)."""
         self.variables = {v.name: v for v in fmu_variables(self.base)}
-        self.values: dict[str, Any] = {key: parameter_value_and_unit(self.base, key)[0] for key in PARAMETERS}
+        self.values: dict[str, Any] = {
+            key: 0.0 if self.absent_key(key) else parameter_value_and_unit(self.base, key)[0] for key in PARAMETERS
+        }
         self.values.update({name: start for name, (_, start, _) in FMU_PARAMETERS.items()})
         self.values["drive"] = self.base.drive.mode  # an FMU built with drive.mode = 'excitation' starts so
         self.inputs: dict[str, float] = {name: 0.0 for name in INPUTS}
@@ -55,9 +69,13 @@ class FmuCore:
         """Input name -> message, for inputs whose last value was refused (not finite)."""
         self._cosim: FingerCoSim | None = None
 
+    def absent_key(self, key: str) -> bool:
+        """True for a parameter of a tendon the parameters lack (``tendon.EDC.speed`` of the paper preset)."""
+        return key.startswith("tendon.") and key.split(".")[1] in self.absent
+
     def params(self) -> Params:
         """The model parameters: ``base`` with the FMU's parameter values."""
-        return self._resolved({key: self.values[key] for key in PARAMETERS})
+        return self._resolved({key: self.values[key] for key in PARAMETERS if not self.absent_key(key)})
 
     def _resolved(self, values: Mapping[str, Any]) -> Params:
         # the FMU samples at its communication points, so simulation.output_interval (a library setting that
@@ -82,8 +100,9 @@ class FmuCore:
         cosim = self._cosim
         assert cosim is not None
         for name, value in self.inputs.items():
-            cosim.set_input(name, value)
-        for tn in TENDONS:
+            if name in cosim.inputs:  # (an absent tendon's inputs are ignored)
+                cosim.set_input(name, value)
+        for tn in cosim.tendons:
             cosim.speed[tn] = float(self.values[f"tendon.{tn}.speed"])
 
     def get(self, name: str) -> Any:
@@ -129,14 +148,22 @@ class FmuCore:
         self.refused_inputs.pop(name, None)
         warning = _input_warning(name, value, self.inputs[name])
         self.inputs[name] = value
-        if self._cosim is not None:
+        if self._cosim is not None and name in self._cosim.inputs:
             self._cosim.set_input(name, value)
         return warning
 
     def _check(self, name: str, value: Any) -> None:
         """Raise ValueError (ParameterError) for a value the model would refuse."""
-        if name in PARAMETERS:
-            self._resolved({**{k: self.values[k] for k in PARAMETERS}, name: value})
+        if self.absent_key(name):
+            if value != 0.0:
+                tendon = name.split(".")[1]
+                raise ValueError(
+                    f"{name} = {value!r}: this FMU's parameters have no {tendon} tendon (its variables are inert: "
+                    f"build the FMU with one, e.g. exufinger fmu build --preset physiological)"
+                )
+        elif name in PARAMETERS:
+            kept = {k: self.values[k] for k in PARAMETERS if not self.absent_key(k)}
+            self._resolved({**kept, name: value})
         elif name == "drive":
             check_drive_mode(value)
         elif name == "stop_at_angle" and not isinstance(value, bool):

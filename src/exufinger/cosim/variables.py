@@ -10,52 +10,80 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any, Mapping
 
-from exufinger.params import JOINTS, SEGMENTS, TENDONS, Params, default_params, with_overrides
-from exufinger.simulation.signals import SIGNALS, fmi_unit
+from exufinger.params import JOINTS, SEGMENTS, Params, default_params, with_overrides
+from exufinger.simulation.signals import fmi_unit, signals
 
 TIME_TOLERANCE = 1e-9
 """Largest accepted mismatch [s] between a doStep's communication point and the finger's time."""
 
-INPUTS: dict[str, tuple[str, str]] = {
-    **{
-        f"shortening_{t}": (
+REGISTRY_RESOURCE = "fmu_variables.txt"
+"""Package data file: every FMU variable name in value-reference order, append-only."""
+
+
+def variable_registry() -> dict[str, int]:
+    """FMU variable name -> its position in the append-only registry (:data:`REGISTRY_RESOURCE`): the order of
+    the value references of every FMU, whichever exufinger built it."""
+
+    text = resources.files("exufinger.data").joinpath(REGISTRY_RESOURCE).read_text(encoding="utf-8")
+    names = [line.strip() for line in text.splitlines() if line.strip() and not line.startswith("#")]
+    return {name: i for i, name in enumerate(names)}
+
+
+FMU_TENDONS: tuple[str, ...] = tuple(
+    name.split(".")[1] for name in variable_registry() if name.startswith("tendon.") and name.endswith(".speed")
+)
+"""The tendons every FMU has variables for, in registry order (FDS, FDP, EDC). Value references are fixed
+forever, so an FMU whose parameters lack one of them (the paper preset has no EDC) keeps its variables,
+inert: its inputs are ignored, its outputs 0 (false), its parameter 0. A tendon beyond these has no FMU
+variables (add them at the registry's end: CONTRIBUTING.md)."""
+
+_ABSENT = ", and without such a tendon in the FMU's parameters"
+
+
+def input_descriptions(tendons: tuple[str, ...]) -> dict[str, tuple[str, str]]:
+    """Input name -> (unit, description) of the FMU inputs of ``tendons``."""
+    out: dict[str, tuple[str, str]] = {}
+    for t in tendons:
+        out[f"shortening_{t}"] = (
             "m",
-            f"length drive: shortening of the {t} rope's proximal end relative to the "
-            f"start (positive pulls the tendon in); ignored in the other drives",
+            f"length drive: shortening of the {t} rope's proximal end relative to the start (positive pulls the "
+            f"tendon in); ignored in the other drives, for a free tendon (tendon.{t}.length_drive){_ABSENT}",
         )
-        for t in TENDONS
-    },
-    **{
-        f"force_{t}": (
+    for t in tendons:
+        out[f"force_{t}"] = (
             "N",
-            f"force drive: commanded {t} tension, negative values act as 0; ignored in the other drives",
+            f"force drive: commanded {t} tension, negative values act as 0; ignored in the other drives{_ABSENT}",
         )
-        for t in TENDONS
-    },
-    **{
-        f"excitation_{t}": (
+    for t in tendons:
+        out[f"excitation_{t}"] = (
             "1",
             f"excitation drive: {t} muscle excitation, 0..1 (values outside act as the nearest end, with a "
-            f"warning); ignored in the other drives",
+            f"warning); ignored in the other drives{_ABSENT}",
         )
-        for t in TENDONS
-    },
-    **{
-        f"stimulation_{t}": (
+    for t in tendons:
+        out[f"stimulation_{t}"] = (
             "mA",
             f"stimulation drive: {t} stimulation current, through the recruitment curve (stimulation.*) to the "
-            f"excitation; negative values act as 0; ignored in the other drives",
+            f"excitation; negative values act as 0; ignored in the other drives{_ABSENT}",
         )
-        for t in TENDONS
-    },
-}
+    return out
+
+
+INPUTS: dict[str, tuple[str, str]] = input_descriptions(FMU_TENDONS)
 """Input name -> (unit, description)."""
 
 OUTPUTS: dict[str, tuple[str, str, str]] = {
-    s.name: (s.fmu, fmi_unit(s.unit) if s.fmu == "Real" else "", s.description) for s in SIGNALS if s.fmu
+    s.name: (
+        s.fmu,
+        fmi_unit(s.unit) if s.fmu == "Real" else "",
+        s.description + ("" if s.per in ("", "joint") else " (0 without such a tendon in the FMU's parameters)"),
+    )
+    for s in signals(FMU_TENDONS)
+    if s.fmu
 }
 """Output name -> (type, unit, description). The Real outputs are the signals of the same name of a
-:class:`~exufinger.simulation.result.Result`."""
+:class:`~exufinger.simulation.result.Result`; an FMU without one of :data:`FMU_TENDONS` in its parameters
+outputs 0 (false) for that tendon's signals."""
 
 PARAMETERS: dict[str, tuple[str, str]] = {
     "passive.enabled": ("fixed", "passive joint torques of eq. (1) on (false: paper Fig. 5)"),
@@ -114,9 +142,9 @@ PARAMETERS: dict[str, tuple[str, str]] = {
             "tunable",
             f"length drive: constant {t} shortening speed added to the input "
             f"(s = shortening_{t} + integral of the speed); set 0 when the input "
-            f"carries the whole shortening",
+            f"carries the whole shortening (0 without such a tendon)",
         )
-        for t in TENDONS
+        for t in FMU_TENDONS
     },
 }
 """Parameter (dotted key of :class:`~exufinger.params.Params`) -> (variability, description)."""
@@ -211,11 +239,15 @@ def _fmi_type(value: Any) -> str:
 def fmu_variables(params: Params | None = None) -> list[Variable]:
     """Every FMU variable in value-reference order: the order of the append-only registry
     (:func:`variable_registry`), so that an FMU built before a variable existed keeps its value references
-    with a newer exufinger. Raises RuntimeError for a variable the registry lacks."""
+    with a newer exufinger; every tendon of :data:`FMU_TENDONS` has its variables, in ``params`` or not.
+    Raises RuntimeError for a variable the registry lacks."""
     params = params if params is not None else default_params()
 
+    def present(key: str) -> bool:  # (the speed of a registry tendon the parameters lack: inert, 0)
+        return not key.startswith("tendon.") or key.split(".")[1] in params.tendon
+
     def parameter(key: str, variability: str, description: str) -> Variable:
-        value, unit = parameter_value_and_unit(params, key)
+        value, unit = parameter_value_and_unit(params, key) if present(key) else (0.0, "m/s")
         kind = _fmi_type(value)
         return Variable(key, kind, "parameter", variability, unit if kind == "Real" else "", description)
 
@@ -234,19 +266,6 @@ def fmu_variables(params: Params | None = None) -> list[Variable]:
             f"{', '.join(unregistered)}"
         )
     return sorted(out, key=lambda v: order[v.name])
-
-
-REGISTRY_RESOURCE = "fmu_variables.txt"
-"""Package data file: every FMU variable name in value-reference order, append-only."""
-
-
-def variable_registry() -> dict[str, int]:
-    """FMU variable name -> its position in the append-only registry (:data:`REGISTRY_RESOURCE`): the order of
-    the value references of every FMU, whichever exufinger built it."""
-
-    text = resources.files("exufinger.data").joinpath(REGISTRY_RESOURCE).read_text(encoding="utf-8")
-    names = [line.strip() for line in text.splitlines() if line.strip() and not line.startswith("#")]
-    return {name: i for i, name in enumerate(names)}
 
 
 def default_experiment(params: Params | None = None) -> tuple[float, float, float]:

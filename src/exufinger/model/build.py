@@ -2,8 +2,9 @@
 
 :func:`build_model` turns a :class:`~exufinger.params.Params` into a :class:`FingerModel`: an Exudyn
 ``SystemContainer``/``mbs`` with the planar chain, the passive-torque connectors and one
-``ObjectConnectorReevingSystemSprings`` per tendon (or, with ``simulation.rope_model = "moment_arm"``, one
-``ObjectGenericODE2`` for both ropes, see :mod:`exufinger.model.ropes`).
+``ObjectConnectorReevingSystemSprings`` per palmar tendon and one ``ObjectGenericODE2`` for the moment-arm
+ropes: every tendon's with ``simulation.rope_model = "moment_arm"``, else the dorsal ones' (see
+:mod:`exufinger.model.ropes`).
 :class:`exufinger.simulation.stepper.Stepper` advances it chunk by chunk with one persistent implicit solver;
 the scenario runner and the FMU's co-simulation class both use it.
 """
@@ -49,19 +50,18 @@ from exudyn.itemInterface import (
 )
 
 from exufinger.model import passive as passive_torque
-from exufinger.model.colours import BONE_RGBA, JOINT_RGBA, TENDON_RGBA
+from exufinger.model.colours import BONE_RGBA, JOINT_RGBA, tendon_rgba
 from exufinger.model.history import History
 from exufinger.model.kinematics import flexion, segment_poses, to_world
 from exufinger.model.muscle import Activation, Musculotendon, recruitment
-from exufinger.model.ropes import MomentArmRopes, rope_model_problems
-from exufinger.model.routing import PathElement, path_problems, reeving, tendon_path
+from exufinger.model.ropes import MomentArmRopes, moment_arm_tendons, rope_model_problems
+from exufinger.model.routing import PathElement, path_problems, reeving, straight_length, tendon_path
 from exufinger.model.symbolic import SymbolicDrive, SymbolicMuscles, SymbolicPassive
 from exufinger.params import (
     DRIVE_MODES,
     JOINTS,
     MUSCLE_MODES,
     SEGMENTS,
-    TENDONS,
     ParameterError,
     Params,
     as_params,
@@ -115,15 +115,21 @@ class Drive:
     muscles' excitation. In length drive :func:`build_model` starts it at the tendon speeds of the parameters
     (v [m/s]). ``schedule(tendon, t)``, if set, gives the tension [N] (force drive) or the excitation
     (muscle drives) at time t (the ``drive`` tables of the parameters); otherwise ``force`` and each muscle's
-    ``excitation`` hold (set by a co-simulation master)."""
+    ``excitation`` hold (set by a co-simulation master). ``free``: the tendons whose proximal end the length
+    drive leaves free (``tendon.<name>.length_drive = 'free'``)."""
 
     mode: str = "length"
-    s0: dict[str, float] = field(default_factory=lambda: {t: 0.0 for t in TENDONS})
-    v: dict[str, float] = field(default_factory=lambda: {t: 0.0 for t in TENDONS})
+    free: frozenset[str] = frozenset()
+    s0: dict[str, float] = field(default_factory=dict)
+    v: dict[str, float] = field(default_factory=dict)
     t0: float = 0.0
-    force: dict[str, float] = field(default_factory=lambda: {t: 0.0 for t in TENDONS})
+    force: dict[str, float] = field(default_factory=dict)
     muscles: dict[str, MuscleDrive] = field(default_factory=dict)
     schedule: Callable[[str, Any], Any] | None = None
+
+    def prescribed(self, tendon: str) -> bool:
+        """True if the drive prescribes ``tendon``'s shortening (length drive, not free)."""
+        return self.mode == "length" and tendon not in self.free
 
     def shortening(self, tendon: str, t: float) -> float:
         return self.s0[tendon] + self.v[tendon] * (t - self.t0)
@@ -166,8 +172,9 @@ class FingerModel:
     connectors) per tendon name. With
     ``simulation.user_functions = "symbolic"`` every joint's ``springs`` entry is the one ObjectGenericODE2
     that applies all passive torques, and ``symbolic_passive``/``symbolic_drive`` hold the recorded functions.
-    With ``simulation.rope_model = "moment_arm"`` ``ropes`` is empty: ``rope_forces`` is the one
-    ObjectGenericODE2 that applies both rope forces, and ``moment_arm_ropes`` holds its force law.
+    The moment-arm ropes (every tendon's with ``simulation.rope_model = "moment_arm"``, else the dorsal
+    ones') are not in ``ropes``: ``rope_forces`` is the one ObjectGenericODE2 that applies their forces, and
+    ``moment_arm_ropes`` holds its force law (both None without such a rope).
     """
 
     params: Params
@@ -195,6 +202,11 @@ class FingerModel:
     joint_limits: dict[str, int] = field(default_factory=dict)
     """The limit-stop connector of each joint (``joint_limits.enabled``), by joint name."""
     _rotation_indices: tuple[int, int, int] | None = field(default=None, repr=False)
+
+    @property
+    def tendons(self) -> tuple[str, ...]:
+        """The tendon names (those of :attr:`params`), in order."""
+        return self.params.tendons
 
     @property
     def reference_rotations(self) -> tuple[float, float, float]:
@@ -231,7 +243,7 @@ class FingerModel:
             com = to_world(poses[s], (self.params.segment.phalanx(s).com, 0.0))
             i = mbs.GetNodeODE2Index(self.nodes[s])
             q[i : i + 3] = [com[0] - ref[0], com[1] - ref[1], poses[s][1] - ref[2]]
-        for tn in TENDONS:
+        for tn in self.tendons:
             q[mbs.GetNodeODE2Index(self.rope_nodes[tn])] = (shortening or {}).get(tn, 0.0)
         for config in (exu.ConfigurationType.Current, exu.ConfigurationType.Visualization):
             mbs.systemData.SetODE2Coordinates(q.tolist(), configuration=config)
@@ -239,7 +251,8 @@ class FingerModel:
 
     def rope_length(self, tendon: str, state: tuple[np.ndarray, np.ndarray] | None = None) -> float:
         """Current tendon path length [m]; ``state``: the :meth:`joint_state` if already at hand."""
-        if self.moment_arm_ropes is not None:
+        if tendon not in self.ropes:  # a moment-arm rope
+            assert self.moment_arm_ropes is not None
             theta = (state if state is not None else self.joint_state())[0]
             return float(self.moment_arm_ropes.length(tendon, theta))
         return float(self.mbs.GetObjectOutput(self.ropes[tendon], exu.OutputVariableType.Distance))
@@ -247,7 +260,8 @@ class FingerModel:
     def rope_tension(self, tendon: str, state: tuple[np.ndarray, np.ndarray] | None = None) -> float:
         """Current rope force [N] (positive = tension; a slack rope shows at most -regularization_force);
         ``state``: the :meth:`joint_state` if already at hand."""
-        if self.moment_arm_ropes is not None:
+        if tendon not in self.ropes:  # a moment-arm rope
+            assert self.moment_arm_ropes is not None
             node = self.rope_nodes[tendon]
             s = self.mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates)  # a float: one coordinate
             s_t = self.mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates_t)
@@ -258,7 +272,7 @@ class FingerModel:
     def drive_coordinate(self, tendon: str, t: float) -> tuple[float, float]:
         """Shortening [m] of ``tendon``'s proximal end and its rate [m/s] at time ``t`` [s] (now): prescribed
         in length drive, the drive coordinate's state otherwise."""
-        if self.drive.mode == "length":
+        if self.drive.prescribed(tendon):
             return self.drive.shortening(tendon, t), self.drive.shortening_rate(tendon, t)
         node = self.rope_nodes[tendon]
         return (
@@ -267,13 +281,13 @@ class FingerModel:
         )
 
     def rope_rest_length(self, tendon: str, t: float) -> float:
-        """Rest length of the rope [m] at time ``t`` (length drive) or now (force drive)."""
-        if self.drive.mode == "length":
+        """Rest length of the rope [m] at time ``t`` (prescribed in the length drive) or now."""
+        if self.drive.prescribed(tendon):
             s = self.drive.shortening(tendon, t)
         else:
             q = self.mbs.systemData.GetODE2Coordinates()
             s = q[self.mbs.GetNodeODE2Index(self.rope_nodes[tendon])]
-        return self.initial_path_length[tendon] + self.params.tendon.get(tendon).slack - s
+        return self.initial_path_length[tendon] + self.params.tendon[tendon].slack - s
 
     def passive_torques(self, t: float, state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """Passive torque of each joint [N m] now (as the connectors compute it); ``state``: the
@@ -361,21 +375,23 @@ def build_model(params: Params, drive: str | None = None) -> FingerModel:
     joints, joint_markers = _add_joints(mbs, params, chain)
     history = History(params.passive.history_delay, theta0)
     symbolic = params.simulation.user_functions == "symbolic"
-    moment_arm = params.simulation.rope_model == "moment_arm"
     # one-coordinate copies of the phalanx rotations, for the ObjectGenericODE2 force functions
-    rotation_nodes = _rotation_copies(mbs, chain.nodes) if moment_arm or (symbolic and params.passive.enabled) else []
+    copies = bool(moment_arm_tendons(params)) or (symbolic and params.passive.enabled)
+    rotation_nodes = _rotation_copies(mbs, chain.nodes) if copies else []
     sym_passive, springs = _add_passive(mbs, params, chain, joint_markers, history, rotation_nodes, theta0)
 
     ground_node = mbs.AddNode(NodePointGround())
     ground_coord = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=ground_node, coordinate=0))
     model_drive = _make_drive(params, drive, scheduled, theta0)
-    sym_drive = SymbolicDrive() if symbolic else None
-    sym_muscles = SymbolicMuscles() if symbolic and drive in MUSCLE_MODES else None
+    sym_drive = SymbolicDrive(params.tendons) if symbolic else None
+    sym_muscles = SymbolicMuscles(params.tendons) if symbolic and drive in MUSCLE_MODES else None
     ropes = _add_ropes(mbs, params, chain, theta0, model_drive, sym_drive, sym_muscles, ground_coord, rotation_nodes)
     limits = _add_joint_limits(mbs, params, chain.nodes, ground_coord, theta0) if params.joint_limits.enabled else {}
     mbs.Assemble()
-    if not moment_arm:
-        ropes.initial_length = _set_rope_reference_lengths(mbs, params, ropes.reeving)
+    if ropes.reeving:
+        reeving_lengths = _set_rope_reference_lengths(mbs, params, ropes.reeving)
+        lengths = {**ropes.initial_length, **reeving_lengths}
+        ropes.initial_length = {t: lengths[t] for t in params.tendons}
 
     return FingerModel(
         params=params,
@@ -412,9 +428,17 @@ def _add_passive(
 def _make_drive(params: Params, mode: str, scheduled: bool, theta0) -> Drive:
     """The drive of the ropes: the paper's constant-speed shortening in length drive (a co-simulation master
     replaces it), the parameters' tables when ``scheduled``, else inputs left to the caller."""
-    model_drive = Drive(mode=mode, muscles=_muscle_drives(params, theta0))
+    tendons = params.tendons
+    model_drive = Drive(
+        mode=mode,
+        free=frozenset(t for t in tendons if params.tendon[t].length_drive == "free"),
+        s0={t: 0.0 for t in tendons},
+        v={t: 0.0 for t in tendons},
+        force={t: 0.0 for t in tendons},
+        muscles=_muscle_drives(params, theta0),
+    )
     if mode == "length":
-        model_drive.v = {t: params.tendon.get(t).speed for t in TENDONS}
+        model_drive.v = {t: params.tendon[t].speed if model_drive.prescribed(t) else 0.0 for t in tendons}
     elif scheduled:
         model_drive.schedule = _schedule(params)
     return model_drive
@@ -460,16 +484,16 @@ def _add_ropes(
 ) -> _Ropes:
     """Each tendon's drive coordinate and rope: a reeving system per tendon, or one moment-arm element for
     all (``simulation.rope_model``). Reeving ropes get their initial lengths after Assemble."""
-    out = _Ropes(paths={t: tendon_path(params, t) for t in TENDONS})
-    moment_arm = params.simulation.rope_model == "moment_arm"
-    for tname in TENDONS:
+    out = _Ropes(paths={t: tendon_path(params, t) for t in params.tendons})
+    arm_tendons = moment_arm_tendons(params)
+    for tname in params.tendons:
         out.nodes[tname], coord, item = _add_drive_coordinate(mbs, tname, drive, sym_drive, ground_coord, sym_muscles)
-        (out.constraints if drive.mode == "length" else out.loads)[tname] = item
-        if not moment_arm:
+        (out.constraints if drive.prescribed(tname) else out.loads)[tname] = item
+        if tname not in arm_tendons:
             out.reeving[tname] = _add_reeving_rope(mbs, params, chain, tname, out.paths[tname], coord, ground_coord)
-    if moment_arm:
+    if arm_tendons:
         out.moment_arm, out.moment_arm_forces = _add_moment_arm_ropes(
-            mbs, params, chain, theta0, out.paths, rotation_nodes, out.nodes
+            mbs, params, chain, theta0, out.paths, rotation_nodes, out.nodes, arm_tendons
         )
         out.initial_length = dict(out.moment_arm.initial_length)
     return out
@@ -523,11 +547,11 @@ def _add_joints(mbs, params: Params, chain: _Chain) -> tuple[dict[str, int], dic
 
 
 def _muscle_drives(params: Params, theta0) -> dict[str, MuscleDrive]:
-    """Each tendon's muscle (``params.muscle``), its musculotendon length at the initial posture ``theta0``
-    [rad]: the length at the zero posture minus the moment arms times the initial angles."""
+    """Each tendon's muscle (``params.muscle``; a tendon without one has none), its musculotendon length at
+    the initial posture ``theta0`` [rad]: the length at the zero posture minus the path shortening."""
     out = {}
-    for tn in TENDONS:
-        m, arms = params.muscle.get(tn), params.tendon.get(tn).moment_arm
+    for tn in (t for t in params.tendons if t in params.muscle):
+        m = params.muscle[tn]
         law = Musculotendon(
             max_force=m.max_isometric_force,
             optimal_fiber_length=m.optimal_fiber_length,
@@ -537,7 +561,7 @@ def _muscle_drives(params: Params, theta0) -> dict[str, MuscleDrive]:
             passive_fiber=m.passive_fiber,
             fiber_damping=m.fiber_damping,
         )
-        length0 = musculotendon_start_length(m, arms, theta0)
+        length0 = musculotendon_start_length(m, params.tendon[tn], theta0)
         out[tn] = MuscleDrive(law, Activation(m.activation_time, m.deactivation_time), length0)
     return out
 
@@ -546,7 +570,7 @@ def _schedule(params: Params) -> Callable[[str, Any], Any]:
     """The drive tables of ``params`` as ``f(tendon, t)`` for a time or an array of times [s]: tension [N]
     (force drive) or excitation (muscle drives; the stimulation current [mA] through the recruitment curve)."""
     drive = params.drive
-    tables = {tn: np.array(drive.table(tn), dtype=float) for tn in TENDONS}
+    tables = {tn: np.array(drive.table(tn), dtype=float) for tn in params.tendons}
 
     def value(tn: str, t: Any) -> Any:
         table = tables[tn]
@@ -572,7 +596,7 @@ def _add_drive_coordinate(
     muscle's dependence on fibre length and velocity). Returns the node, its coordinate marker and the
     constraint, load or connector."""
     # the drive coordinate starts with the velocity its constraint prescribes (consistent initial state)
-    v0 = drive.shortening_rate(tname, 0.0) if drive.mode == "length" else 0.0
+    v0 = drive.shortening_rate(tname, 0.0) if drive.prescribed(tname) else 0.0
     node = mbs.AddNode(
         NodeGenericODE2(
             referenceCoordinates=[0.0], initialCoordinates=[0.0], initialCoordinates_t=[v0], numberOfODE2Coordinates=1
@@ -594,8 +618,11 @@ def _add_drive_item(
     sym_muscles: SymbolicMuscles | None,
 ) -> int:
     """What moves the drive coordinate ``coord``: the length drive's constraint, the force drive's load or
-    the muscle's connector (Python or exudyn.symbolic user functions)."""
-    if drive.mode == "length" and sym_drive is not None:
+    the muscle's connector (Python or exudyn.symbolic user functions); a free tendon of the length drive gets
+    a load of 0 N."""
+    if drive.mode == "length" and not drive.prescribed(tname):
+        item = mbs.AddLoad(LoadCoordinate(markerNumber=coord, load=0.0))
+    elif drive.mode == "length" and sym_drive is not None:
         item = mbs.AddObject(
             CoordinateConstraint(markerNumbers=[ground_coord, coord], visualization=VCoordinateConstraint(show=False))
         )
@@ -654,7 +681,7 @@ def _add_reeving_rope(
             sheavesAxes=axes,
             sheavesRadii=[el.radius for el in path],
             visualization=VObjectConnectorReevingSystemSprings(
-                show=True, ropeRadius=0.0004, color=list(TENDON_RGBA[tname])
+                show=True, ropeRadius=0.0004, color=list(tendon_rgba(tname, params.tendons))
             ),
         )
     )
@@ -668,22 +695,33 @@ def _add_moment_arm_ropes(
     paths: dict[str, list[PathElement]],
     rotation_nodes: list[int],
     rope_nodes: dict[str, int],
+    tendons: tuple[str, ...],
 ) -> tuple[MomentArmRopes, int]:
-    """Both ropes as one ObjectGenericODE2 over the phalanx rotation copies and the drive coordinates, with
-    the reeving system's force law on the linear path length (see exufinger.model.ropes)."""
-    # Exudyn's length rule as exufinger.model.routing computes it (tests/test_visual.py ties the two together)
-    initial_length = {t: reeving(params, t, theta0, paths[t]).length for t in TENDONS}
+    """The ropes of ``tendons`` as one ObjectGenericODE2 over the phalanx rotation copies and their drive
+    coordinates, with the reeving system's force law on the linear path length (see exufinger.model.ropes)."""
+    initial_length = {t: _initial_length(params, t, theta0, paths[t]) for t in tendons}
     reference = [chain.reference_phi[s] for s in SEGMENTS[1:]]
-    arm_ropes = MomentArmRopes(params, reference, theta0, initial_length)
+    arm_ropes = MomentArmRopes(params, reference, theta0, initial_length, tendons)
+    n = 3 + len(tendons)
     rope_forces = mbs.AddObject(
         ObjectGenericODE2(
-            nodeNumbers=rotation_nodes + [rope_nodes[t] for t in TENDONS],
-            massMatrix=np.zeros((5, 5)),
+            nodeNumbers=rotation_nodes + [rope_nodes[t] for t in tendons],
+            massMatrix=np.zeros((n, n)),
             visualization=VObjectGenericODE2(show=False),
         )
     )
     arm_ropes.bind(mbs, rope_forces, params.simulation.user_functions == "symbolic")
     return arm_ropes, rope_forces
+
+
+def _initial_length(params: Params, tendon: str, theta0, path: list[PathElement]) -> float:
+    """Path length [m] at the initial posture: Exudyn's reeving length rule as exufinger.model.routing
+    computes it (tests/test_visual.py ties the two together) for a palmar tendon; for a dorsal one, the
+    straight path at the zero posture lengthened by its moment arms times the angles."""
+    t = params.tendon[tendon]
+    if t.side == "palmar":
+        return reeving(params, tendon, theta0, path).length
+    return straight_length(params, tendon) - sum(a * float(q) for a, q in zip(t.flexion_arms(), theta0))
 
 
 def _set_rope_reference_lengths(mbs, params: Params, ropes: dict[str, int]) -> dict[str, float]:
@@ -692,7 +730,7 @@ def _set_rope_reference_lengths(mbs, params: Params, ropes: dict[str, int]) -> d
     initial_length = {}
     for tname, rope in ropes.items():
         initial_length[tname] = float(mbs.GetObjectOutput(rope, exu.OutputVariableType.Distance))
-        mbs.SetObjectParameter(rope, "referenceLength", initial_length[tname] + params.tendon.get(tname).slack)
+        mbs.SetObjectParameter(rope, "referenceLength", initial_length[tname] + params.tendon[tname].slack)
     return initial_length
 
 

@@ -18,6 +18,10 @@ Where a sheave stops wrapping the formula no longer holds; the routing monitor
 sample (every communication step in the FMU), ends the run there with the same fault as for the reeving
 model. A routing without a sheave at every crossed joint (pulleys removed, the bowstringing experiments)
 has no such formula: :func:`rope_model_problems` refuses it.
+
+A dorsal tendon (an extensor) is always a moment-arm rope, whatever ``simulation.rope_model`` says for the
+palmar ones: its length grows by its moment arm times the flexion of each joint it crosses (the simplified
+extensor mechanism of docs/MODEL.md).
 """
 
 from __future__ import annotations
@@ -28,8 +32,8 @@ from typing import Any, Sequence
 import exudyn as exu
 
 from exufinger.model.kinematics import flexion
-from exufinger.model.routing import has_linear_length, tendon_path
-from exufinger.params import JOINTS, TENDON_JOINTS, TENDONS, Params, Rope
+from exufinger.model.routing import has_linear_length, palmar_tendons, tendon_path
+from exufinger.params import Params, Rope
 
 esym = exu.symbolic
 
@@ -50,7 +54,9 @@ def rope_model_problems(params: Params) -> list[str]:
     """Why ``simulation.rope_model`` cannot be used with this routing (empty list: it can)."""
     if params.simulation.rope_model != "moment_arm":
         return []
-    refused = [t for t in TENDONS if not has_linear_length(tendon_path(params, t), TENDON_JOINTS[t])]
+    refused = [
+        t for t in palmar_tendons(params) if not has_linear_length(tendon_path(params, t), params.tendon[t].crossed())
+    ]
     if not refused:
         return []
     removed = [s for s, present in params.routing.pulleys.items() if not present]
@@ -61,22 +67,38 @@ def rope_model_problems(params: Params) -> list[str]:
     ]
 
 
+def moment_arm_tendons(params: Params) -> tuple[str, ...]:
+    """The tendons whose ropes are moment-arm ropes: every one with ``simulation.rope_model = 'moment_arm'``,
+    else the dorsal ones."""
+    if params.simulation.rope_model == "moment_arm":
+        return params.tendons
+    return tuple(t for t in params.tendons if params.tendon[t].side == "dorsal")
+
+
 class MomentArmRopes:
-    """Both ropes as generalized forces on the phalanx rotations and the drive coordinates."""
+    """Ropes as generalized forces on the phalanx rotations and the drive coordinates."""
 
     def __init__(
-        self, params: Params, reference_phi: Sequence[float], theta0: Any, initial_length: dict[str, float]
+        self,
+        params: Params,
+        reference_phi: Sequence[float],
+        theta0: Any,
+        initial_length: dict[str, float],
+        tendons: Sequence[str] | None = None,
     ) -> None:
         """``reference_phi``: reference rotations [rad] of the (proximal, middle, distal) phalanges, to which
         the rotation nodes add their displacement; ``theta0``: initial joint angles (MCP, PIP, DIP) [rad];
-        ``initial_length``: each tendon's path length at ``theta0`` [m]."""
+        ``initial_length``: each tendon's path length at ``theta0`` [m]; ``tendons``: the ropes it carries
+        (default :func:`moment_arm_tendons`)."""
+        self.tendons = tuple(tendons) if tendons is not None else moment_arm_tendons(params)
         self.rope = params.rope
         self.reference_phi = tuple(float(p) for p in reference_phi)
         self.theta0 = tuple(float(a) for a in theta0)
-        self.arms = {t: tuple(float(params.tendon.get(t).moment_arm.get(j, 0.0)) for j in JOINTS) for t in TENDONS}
-        """Moment arm [m] of each tendon at (MCP, PIP, DIP); 0 where it does not cross."""
-        self.initial_length = {t: float(initial_length[t]) for t in TENDONS}
-        self.reference_length = {t: self.initial_length[t] + params.tendon.get(t).slack for t in TENDONS}
+        self.arms = {t: params.tendon[t].flexion_arms() for t in self.tendons}
+        """Path shortening per radian of flexion [m] of each tendon at (MCP, PIP, DIP): the moment arm,
+        negative for a dorsal tendon, 0 where it does not cross."""
+        self.initial_length = {t: float(initial_length[t]) for t in self.tendons}
+        self.reference_length = {t: self.initial_length[t] + params.tendon[t].slack for t in self.tendons}
         """Rest length [m] at zero shortening: L0 = reference_length - s."""
 
     def length(self, tendon: str, theta: Any) -> Any:
@@ -102,13 +124,14 @@ class MomentArmRopes:
         )
 
     def generalized_forces(self, q: Sequence[Any], q_t: Sequence[Any]) -> list:
-        """Generalized forces on the coordinates (proximal, middle, distal rotation displacement [rad], FDS
-        and FDP drive coordinate [m]): -F dL/dq on the rotations [N m], -F on the drive coordinates [N]."""
+        """Generalized forces on the coordinates (proximal, middle, distal rotation displacement [rad], then
+        the drive coordinate [m] of each of :attr:`tendons`): -F dL/dq on the rotations [N m], -F on the drive
+        coordinates [N]."""
         ref = self.reference_phi
         theta = flexion([ref[0] + q[0], ref[1] + q[1], ref[2] + q[2]])
         omega = flexion(q_t)
-        out: list = [0.0] * 5
-        for k, tendon in enumerate(TENDONS):
+        out: list = [0.0] * (3 + len(self.tendons))
+        for k, tendon in enumerate(self.tendons):
             f = self.tension(tendon, theta, omega, q[3 + k], q_t[3 + k])
             r = self.arms[tendon]
             # dL/dphi from theta = flexion(phi) = (-phi0, phi0 - phi1, phi1 - phi2) and dL/dtheta_j = -r_j
@@ -120,8 +143,8 @@ class MomentArmRopes:
 
     def bind(self, mbs: exu.MainSystem, generic_ode2: int, symbolic: bool) -> None:
         """Set :meth:`generalized_forces` as the force function of ``generic_ode2`` (an ObjectGenericODE2 over
-        the three rotation nodes and the FDS and FDP drive nodes): recorded as an exudyn.symbolic function
-        with ``symbolic``, else as a Python user function."""
+        the three rotation nodes and the drive nodes of :attr:`tendons`): recorded as an exudyn.symbolic
+        function with ``symbolic``, else as a Python user function."""
 
         def rope_forces(mbs, t, itemNumber, q, q_t):
             return self.generalized_forces(q, q_t)
@@ -129,6 +152,6 @@ class MomentArmRopes:
         if symbolic:
             from exufinger.model.symbolic import bind
 
-            bind(mbs, generic_ode2, "ObjectGenericODE2", "forceUserFunction", rope_forces, 5)
+            bind(mbs, generic_ode2, "ObjectGenericODE2", "forceUserFunction", rope_forces, 3 + len(self.tendons))
         else:
             mbs.SetObjectParameter(generic_ode2, "forceUserFunction", rope_forces)

@@ -11,6 +11,11 @@ moment arm, so that, while the sheave is present, the path length changes by exa
 of the sheave circle, on both sides of the joint, keep the wrap angle away from Exudyn's 2*pi jump for
 a margin of hyperextension. Removing a segment's pulleys removes its guides and the sheaves it
 carries; the rope then spans straight between the remaining elements and bowstrings.
+
+A dorsal tendon (an extensor, ``tendon.<name>.side = "dorsal"``) has the mirror-image path on the dorsal
+side (+y). It is always a moment-arm rope (exufinger.model.ropes): its path serves the drawings and its
+length at the zero posture (:func:`straight_length`); the reeving geometry and the routing monitor are for
+the palmar tendons.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 from exufinger.model.kinematics import world_points
-from exufinger.params import JOINTS, SEGMENTS, TENDON_INSERTION, TENDON_JOINTS, TENDONS, Params, to_dict
+from exufinger.params import JOINTS, SEGMENTS, Params, to_dict
 
 
 @dataclass(frozen=True)
@@ -43,21 +48,22 @@ class PathElement:
 
 
 def tendon_path(params: Params, tendon: str) -> list[PathElement]:
-    """The ordered path of ``tendon`` ('FDS' or 'FDP') from anchor to insertion."""
-    t = params.tendon.get(tendon)
+    """The ordered path of the tendon named ``tendon`` from anchor to insertion."""
+    t = params.tendon[tendon]
     r = params.routing
     arms = t.moment_arm
-    crossed = TENDON_JOINTS[tendon]
+    crossed = t.crossed()
+    side = t.sign()  # +1 palmar: the path lies at -y
     seg_len = {s: params.segment.phalanx(s).length for s in SEGMENTS[1:]}
     c, g = r.clearance, r.guide_offset
 
     def present(segment: str) -> bool:
         return bool(r.pulleys[segment])
 
-    path = [PathElement("metacarpal", (-r.anchor_distance, -(arms["MCP"] + c)), 0.0, "anchor")]
+    path = [PathElement("metacarpal", (-r.anchor_distance, -side * (arms["MCP"] + c)), 0.0, "anchor")]
     for i, joint in enumerate(crossed):
         before, after = SEGMENTS[i], SEGMENTS[i + 1]
-        depth = -(arms[joint] + c)
+        depth = -side * (arms[joint] + c)
         # guide on the segment proximal of the joint, measured back from the joint centre
         x_before = -g if before == "metacarpal" else seg_len[before] - g
         if present(before):
@@ -66,21 +72,32 @@ def tendon_path(params: Params, tendon: str) -> list[PathElement]:
         if present(owner):
             # the joint centre in the owner's frame: its origin, or the far end of the proximal phalanx
             centre = (0.0, 0.0) if owner in (after, "metacarpal") else (seg_len[owner], 0.0)
-            path.append(PathElement(owner, centre, arms[joint], "sheave", joint=joint))
+            path.append(PathElement(owner, centre, arms[joint], "sheave", joint=joint, axis_z=side))
         if present(after):
             path.append(PathElement(after, (g, depth), 0.0, "guide"))
-    ins_seg = TENDON_INSERTION[tendon]
-    last_joint = crossed[-1]
-    path.append(PathElement(ins_seg, (t.insertion_x, -(arms[last_joint] + c)), 0.0, "insertion"))
+    depth = -side * (arms[crossed[-1]] + c)
+    path.append(PathElement(t.insertion(), (t.insertion_x, depth), 0.0, "insertion"))
     return path
+
+
+def straight_length(params: Params, tendon: str) -> float:
+    """Length [m] of the tendon's path with every joint at 0 deg, through its points (sheaves excluded): the
+    length at the zero posture of a dorsal tendon's moment-arm rope."""
+    points = [el for el in tendon_path(params, tendon) if el.radius == 0.0]
+    pts = world_points(params, (0.0, 0.0, 0.0), points)
+    return sum(math.dist(pts[i], pts[i + 1]) for i in range(len(pts) - 1))
+
+
+def palmar_tendons(params: Params) -> tuple[str, ...]:
+    """The palmar tendons (the ones with reeving geometry), in order."""
+    return tuple(t for t in params.tendons if params.tendon[t].side == "palmar")
 
 
 def path_problems(params: Params) -> list[str]:
     """Geometric problems of the paths (a guide inside its sheave circle, a guide beyond the insertion)."""
     problems = []
-    for tendon in TENDON_JOINTS:
-        t = params.tendon.get(tendon)
-        ins_seg = TENDON_INSERTION[tendon]
+    for tendon, t in params.tendon.items():
+        ins_seg = t.insertion()
         if t.insertion_x < params.routing.guide_offset:
             problems.append(
                 f"tendon.{tendon}.insertion_x = {t.insertion_x!r}: must not be proximal of the "
@@ -300,7 +317,9 @@ class RoutingMonitor:
 
     def __init__(self, params: Params, paths: Mapping[str, Sequence[PathElement]] | None = None):
         self.params = params
-        self.paths = {t: list(paths[t]) if paths is not None else tendon_path(params, t) for t in TENDONS}
+        self.tendons = palmar_tendons(params)
+        """The tendons it watches: the palmar ones (a dorsal tendon has no sheave wrap: see the module docstring)."""
+        self.paths = {t: list(paths[t]) if paths is not None else tendon_path(params, t) for t in self.tendons}
         self.last: dict[tuple[str, str], float] = {}
         self._last_angles: tuple[float, float, float] | None = None
         """Angles of the last check if it passed by the intervals (``last`` then holds no wraps)."""
@@ -314,7 +333,7 @@ class RoutingMonitor:
     def _intervals(self) -> dict[int, tuple[float, float]] | None:
         angles0 = [math.radians(a) for a in self.params.initial.angles_deg()]
         out: dict[int, tuple[float, float]] = {}
-        for tendon in TENDONS:
+        for tendon in self.tendons:
             path = self.paths[tendon]
             sheaves = _local_sheaves(path)
             if sheaves is None:
@@ -344,7 +363,7 @@ class RoutingMonitor:
             # the last check passed by the intervals: its wraps, for the jump test
             self.last = {
                 (t, j): w
-                for t in TENDONS
+                for t in self.tendons
                 for j, w in reeving(self.params, t, self._last_angles, self.paths[t]).wraps.items()
             }
             self._last_angles = None
@@ -366,7 +385,7 @@ class RoutingMonitor:
     def _full_check(self, angles) -> tuple[str, str] | None:
         lo, hi = WRAP_RANGE
         wraps: dict[tuple[str, str], float] = {}
-        for tendon in TENDONS:
+        for tendon in self.tendons:
             try:
                 r = reeving(self.params, tendon, angles, self.paths[tendon])
             except PathGeometryError as exc:
@@ -397,6 +416,8 @@ __all__ = [
     "PathElement",
     "tendon_path",
     "path_problems",
+    "straight_length",
+    "palmar_tendons",
     "has_linear_length",
     "WRAP_RANGE",
     "PathGeometryError",
@@ -417,5 +438,5 @@ def resolved_export(params: Params) -> dict[str, Any]:
             "rotation about -z; SI units except keys ending in _deg"
         ),
         "params": to_dict(params),
-        "tendon_paths": {t: [path_to_dict(el) for el in tendon_path(params, t)] for t in TENDONS},
+        "tendon_paths": {t: [path_to_dict(el) for el in tendon_path(params, t)] for t in params.tendons},
     }

@@ -33,7 +33,7 @@ from exudyn.advancedUtilities import userFunctionArgsDict
 
 from exufinger.model.kinematics import flexion
 from exufinger.model.passive import joint_torques
-from exufinger.params import JOINTS, TENDONS, Passive
+from exufinger.params import JOINTS, Passive
 
 esym = exu.symbolic
 
@@ -162,16 +162,16 @@ class SymbolicDrive:
     """The tendon drive of :class:`exufinger.model.build.Drive` as symbolic offset (length) or load (force)
     functions; :meth:`sync` copies the Drive's numbers in."""
 
-    def __init__(self):
-        self.s0 = {t: esym.Real(f"s0_{t}", 0.0) for t in TENDONS}
-        self.v = {t: esym.Real(f"v_{t}", 0.0) for t in TENDONS}
-        self.force = {t: esym.Real(f"force_{t}", 0.0) for t in TENDONS}
+    def __init__(self, tendons: Sequence[str]):
+        self.s0 = {t: esym.Real(f"s0_{t}", 0.0) for t in tendons}
+        self.v = {t: esym.Real(f"v_{t}", 0.0) for t in tendons}
+        self.force = {t: esym.Real(f"force_{t}", 0.0) for t in tendons}
         self.t0 = esym.Real("t0", 0.0)
 
     def sync(self, drive) -> None:
         """Copy ``drive`` (s0 [m], v [m/s], t0 [s], force [N] per tendon) into the recorded functions."""
         self.t0.SetValue(float(drive.t0))
-        for t in TENDONS:
+        for t in self.s0:
             self.s0[t].SetValue(float(drive.s0[t]))
             self.v[t].SetValue(float(drive.v[t]))
             self.force[t].SetValue(float(drive.force[t]))
@@ -216,9 +216,9 @@ class SymbolicMuscles:
     expression of :meth:`exufinger.model.muscle.Musculotendon.force`); :meth:`sync` copies each muscle's
     activation interval (start and end time [s] and activation) in."""
 
-    def __init__(self):
+    def __init__(self, tendons: Sequence[str]):
         self.interval = {
-            t: [esym.Real(f"{name}_{t}", 0.0) for name in ("act_t0", "act_a0", "act_t1", "act_a1")] for t in TENDONS
+            t: [esym.Real(f"{name}_{t}", 0.0) for name in ("act_t0", "act_a0", "act_t1", "act_a1")] for t in tendons
         }
 
     def sync(self, drive: Any) -> None:

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from exufinger.params import JOINTS, TENDONS
+from exufinger.params import JOINTS
 from exufinger.simulation.files import write_atomic
 from exufinger.simulation.signals import SIGNAL_UNITS
 
@@ -37,6 +37,11 @@ class Result:
     @property
     def t_stop(self) -> float:
         return float(self.time[-1])
+
+    @property
+    def tendons(self) -> tuple[str, ...]:
+        """The tendons of the run (those with a ``tension_<tendon>`` signal), in order."""
+        return tuple(n[len("tension_") :] for n in self.signals if n.startswith("tension_"))
 
     def angles_deg(self, index: int = -1) -> dict[str, float]:
         return {j: float(self.signals[f"theta_{j}_deg"][index]) for j in JOINTS}
@@ -88,7 +93,7 @@ class Result:
             "final_deg": _rounded(self.angles_deg(-1)),
             "change_deg": _rounded(self.change_deg()),
             "stop_crossing": crossing,
-            "max_tension_N": {t: _tension(float(np.max(self.signals[f"tension_{t}"]))) for t in TENDONS},
+            "max_tension_N": {t: _tension(float(np.max(self.signals[f"tension_{t}"]))) for t in self.tendons},
         }
 
     def to_csv(self, path: str | Path) -> Path:

@@ -14,7 +14,6 @@ from exufinger.model.routing import RoutingMonitor, beyond_range
 from exufinger.params import (
     JOINTS,
     MUSCLE_MODES,
-    TENDONS,
     ParameterError,
     Params,
     as_params,
@@ -32,12 +31,12 @@ SLACK_TENSION = 0.0
 
 
 def scenario_params(name: str, params: Params | None = None, overrides: Mapping[str, Any] | None = None) -> Params:
-    """The resolved parameters of scenario ``name``: base params (packaged defaults if None), then
+    """The resolved parameters of scenario ``name``: base params (the scenario's packaged preset if None), then
     ``overrides``, then the scenario's own overrides computed from those (so that e.g. a +50 % radius
     scenario scales your radius). A key the scenario sets cannot be overridden (ParameterError): it is
     the experiment."""
     scenario = scenarios.get(name)
-    base = with_overrides(params if params is not None else default_params(), overrides)
+    base = with_overrides(params if params is not None else default_params(scenario.preset), overrides)
     own = scenario.overrides(base)
     clashes = [
         f"{key}: {set_key} is set by scenario {name} (to {brief_repr(own[set_key], 60)}); to change it, write the "
@@ -83,13 +82,17 @@ class Sampler:
 
     def __init__(self, model: FingerModel):
         self.model = model
-        self.last_length: dict[str, float | None] = {t: model.initial_path_length[t] for t in TENDONS}
-        """Path length [m] of each rope at the previous check, None if that check passed by the routing
+        self.tendons = model.tendons
+        self._routing = RoutingMonitor(model.params, model.paths)
+        watched = self._routing.tendons
+        self.last_length: dict[str, float | None] = {t: model.initial_path_length[t] for t in watched}
+        """Path length [m] of each palmar rope at the previous check, None if that check passed by the routing
         monitor's intervals (part of a co-simulation state)."""
-        radii = [el.radius for t in TENDONS for el in model.paths[t] if el.radius > 0]
+        radii = [el.radius for t in watched for el in model.paths[t] if el.radius > 0]
         # a rope that jumps over a sheave changes its length by 2*pi*r at once
         self._jump = math.pi * min(radii) if radii else math.inf
-        self._routing = RoutingMonitor(model.params, model.paths)
+        self.muscles = tuple(t for t in self.tendons if t in model.drive.muscles)
+        """The tendons with a muscle (their muscle signals are recorded)."""
         lim = model.params.joint_limits
         margin = RANGE_MARGIN_DEG if lim.enabled else UNLIMITED_MARGIN_DEG
         self._bounds = (
@@ -111,12 +114,12 @@ class Sampler:
             raise SimulationError(f"{problem[1]} at t = {t:.4f} s{hint}", time=t, where=problem[0])
         if self._routing.passed_by_intervals:
             # every wrap stayed in range: no length jump is possible, and none is looked for
-            if self.last_length[TENDONS[0]] is not None:
-                self.last_length = {tn: None for tn in TENDONS}
+            if any(v is not None for v in self.last_length.values()):
+                self.last_length = {tn: None for tn in self.last_length}
         else:
             # (the moment-arm ropes' length is linear in the angles and cannot jump; the routing check above
             # is what stops them)
-            for tn in TENDONS:
+            for tn in self.last_length:
                 length = m.rope_length(tn, (theta, omega))
                 last = self.last_length[tn]
                 if last is not None and abs(length - last) > self._jump:
@@ -147,7 +150,7 @@ class Sampler:
 
     def _check_tensions(self, t: float, theta, omega) -> None:
         """SimulationError if a rope carries more than :data:`MAX_TENSION_N`."""
-        for tn in TENDONS:
+        for tn in self.tendons:
             tension = self.model.rope_tension(tn, (theta, omega))
             if tension > MAX_TENSION_N:
                 raise SimulationError(
@@ -162,7 +165,7 @@ class Sampler:
         """SimulationError for a state no finger can be in: a joint faster than :data:`MAX_JOINT_RATE_DEG_S`,
         or further past its range than :data:`RANGE_MARGIN_DEG` (:data:`UNLIMITED_MARGIN_DEG` without the limits)."""
         m = self.model
-        tensions = ", ".join(f"{tn} {m.rope_tension(tn, (theta, omega)):.4g}" for tn in TENDONS)
+        tensions = ", ".join(f"{tn} {m.rope_tension(tn, (theta, omega)):.4g}" for tn in self.tendons)
         hint = (
             f"(rope tensions {tensions} N): the drive is more than the model resolves or a finger can take; "
             f"check the tendon speeds or forces, rope.axial_stiffness and rope.axial_damping"
@@ -198,17 +201,17 @@ class Sampler:
             row[f"theta_{j}"] = float(theta[i])
             row[f"theta_{j}_deg"] = math.degrees(theta[i])
             row[f"omega_{j}"] = float(omega[i])
-        for tn in TENDONS:
+        for tn in self.tendons:
             length = m.rope_length(tn, state)
             tension = m.rope_tension(tn, state)
             row[f"tension_{tn}"] = tension
             row[f"path_length_{tn}"] = length
             row[f"excursion_{tn}"] = m.initial_path_length[tn] - length
-            if m.drive.mode == "length":
+            if m.drive.prescribed(tn):
                 row[f"shortening_{tn}"] = m.drive.shortening(tn, t)
             else:
                 row[f"shortening_{tn}"] = (
-                    m.initial_path_length[tn] + m.params.tendon.get(tn).slack - m.rope_rest_length(tn, t)
+                    m.initial_path_length[tn] + m.params.tendon[tn].slack - m.rope_rest_length(tn, t)
                 )
             row[f"slack_{tn}"] = 1.0 if tension <= SLACK_TENSION else 0.0
         row["tip_x"], row["tip_y"] = fingertip_xy(m.params, theta)
@@ -216,7 +219,7 @@ class Sampler:
         for i, j in enumerate(JOINTS):
             row[f"torque_passive_{j}"] = float(tau[i])
         pulling = m.drive.mode in MUSCLE_MODES
-        for tn in TENDONS:
+        for tn in self.muscles:
             muscle = m.drive.muscles[tn]
             s, s_t = m.drive_coordinate(tn, t)
             # the fibres follow the rope's end in every drive; the muscle pulls only in the muscle drives
@@ -281,7 +284,8 @@ def _last_state(rec: Recorder) -> str:
     """The last recorded sample in words, for a failure that names no joint or tendon itself."""
     r = rec.rows
     angles = ", ".join(f"{j} {r[f'theta_{j}_deg'][-1]:.1f}" for j in JOINTS)
-    tensions = ", ".join(f"{tn} {r[f'tension_{tn}'][-1]:.3g}" for tn in TENDONS)
+    # a slack rope carries at most the regularisation force in compression: shown as 0
+    tensions = ", ".join(f"{tn} {max(0.0, r[f'tension_{tn}'][-1]):.3g}" for tn in rec.sampler.tendons)
     return f"last sample at t = {rec.time[-1]:.4f} s: {angles} deg, tension {tensions} N"
 
 
@@ -338,21 +342,16 @@ def run_model(model: FingerModel, scenario: str = "custom") -> Result:
         # one slack rope in a run cut short is a result (FDS stays slack for a while in Fig. 6); no rope
         # ever taut means nothing pulled the finger
         # (in the force and muscle drives a run without tension is a result: the commands were zero)
-        length_drive = model.drive.mode == "length"
-        if (
-            length_drive
-            and reason == "t_end"
-            and all(max(rec.rows[f"tension_{tn}"]) <= SLACK_TENSION for tn in TENDONS)
-        ):
+        shortened = [tn for tn in model.tendons if model.drive.prescribed(tn)]
+        if shortened and reason == "t_end" and all(max(rec.rows[f"tension_{tn}"]) <= SLACK_TENSION for tn in shortened):
             ropes = ", ".join(
-                f"{tn} (slack {1e3 * params.tendon.get(tn).slack:g} mm, shortening speed "
-                f"{params.tendon.get(tn).speed:g} m/s)"
-                for tn in TENDONS
+                f"{tn} (slack {1e3 * params.tendon[tn].slack:g} mm, shortening speed {params.tendon[tn].speed:g} m/s)"
+                for tn in shortened
             )
             raise SimulationError(
                 f"no tendon became taut before the time limit simulation.t_end = {sim.t_end:g} s: {ropes}",
                 time=stepper.t,
-                where=",".join(TENDONS),
+                where=",".join(shortened),
             )
     except SimulationError as exc:
         if exc.where is None and rec.time:

@@ -1,9 +1,10 @@
 """The registry of named scenarios: one entry per experiment of Kamper et al. (2002).
 
 Each scenario is the packaged defaults plus a few overrides. Use :func:`get` / :func:`names`;
-unknown names raise :class:`UnknownScenario` listing the known ones. Two groups (:data:`GROUPS`):
-'reproduction', the paper's simulations (length drive, the reproduction report), and 'stimulation', the
-paper's electrical-stimulation experiment (Fig. 8) and its single-muscle parts, driven by the muscles.
+unknown names raise :class:`UnknownScenario` listing the known ones. Three groups (:data:`GROUPS`):
+'reproduction', the paper's simulations (length drive, the reproduction report), 'stimulation', the
+paper's electrical-stimulation experiment (Fig. 8) and its single-muscle parts, driven by the muscles, and
+'extensor', active extension by the extensor of the physiological preset.
 """
 
 from __future__ import annotations
@@ -12,10 +13,11 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from exufinger.model.passive import rest_posture_deg
-from exufinger.params import JOINTS, TENDON_JOINTS, TENDONS, Params
+from exufinger.params import JOINTS, Params
 
-GROUPS = ("reproduction", "stimulation")
-"""Scenario groups: the paper's simulations, and its stimulation experiment with the muscle model."""
+GROUPS = ("reproduction", "stimulation", "extensor")
+"""Scenario groups: the paper's simulations, its stimulation experiment with the muscle model, and active
+extension by an extensor."""
 
 
 class UnknownScenario(KeyError):
@@ -37,6 +39,8 @@ class Scenario:
     """Dotted-key overrides, computed from the base parameters (e.g. a radius scaled by 1.5)."""
     group: str = "reproduction"
     """One of :data:`GROUPS`."""
+    preset: str = "paper"
+    """The packaged preset it starts from when no parameters are given (:data:`exufinger.params.PRESETS`)."""
 
 
 _REGISTRY: dict[str, Scenario] = {}
@@ -105,7 +109,7 @@ register(
         "no-pulleys",
         "Passive torques on, all pulleys removed, FDP shortening speed doubled (so that FDP stays taut).",
         "Section 3: with all pulleys removed and FDP twice as fast, net MCP flexion ~10 deg below Fig. 6",
-        lambda params: {**_NO_PULLEYS, "tendon.FDP.speed": 2.0 * params.tendon.FDP.speed},
+        lambda params: {**_NO_PULLEYS, "tendon.FDP.speed": 2.0 * params.tendon["FDP"].speed},
     )
 )
 
@@ -129,10 +133,9 @@ def _sens_torque(joint: str) -> Callable[[Params], dict[str, Any]]:
 def _sens_radius(joint: str) -> Callable[[Params], dict[str, Any]]:
     def overrides(params: Params) -> dict[str, Any]:
         out: dict[str, Any] = {"simulation.stop_joint": "PIP"}
-        for tendon, crossed in TENDON_JOINTS.items():
-            if joint in crossed:
-                key = f"tendon.{tendon}.moment_arm.{joint}"
-                out[key] = 1.5 * params.tendon.get(tendon).moment_arm[joint]
+        for tendon, t in params.tendon.items():
+            if joint in t.crossed():
+                out[f"tendon.{tendon}.moment_arm.{joint}"] = 1.5 * t.moment_arm[joint]
         return out
 
     return overrides
@@ -206,7 +209,7 @@ def relaxed_run(params: Params, mode: str, tables: dict[str, Any], t_end: float)
 
 def _stimulation(muscles: tuple[str, ...]) -> Callable[[Params], dict[str, Any]]:
     def overrides(params: Params) -> dict[str, Any]:
-        tables = {tn: FIG8_CURRENT_MA if tn in muscles else ((0.0, 0.0),) for tn in TENDONS}
+        tables = {tn: FIG8_CURRENT_MA if tn in muscles else ((0.0, 0.0),) for tn in params.tendons}
         return relaxed_run(params, "stimulation", tables, FIG8_CURRENT_MA[-1][0])
 
     return overrides
@@ -223,7 +226,7 @@ register(
     )
 )
 
-for _m in TENDONS:
+for _m in ("FDS", "FDP"):
     register(
         Scenario(
             f"{_m.lower()}-stimulation",
@@ -233,3 +236,39 @@ for _m in TENDONS:
             group="stimulation",
         )
     )
+
+
+FLEX_EXTEND_N = {
+    "flexors": ((0.0, 0.0), (0.5, 1.5), (1.0, 1.5), (1.2, 0.0)),
+    "extensors": ((0.0, 0.0), (1.2, 0.0), (1.7, 1.5), (2.5, 1.5)),
+}
+"""Force drive of the flex-extend scenario [s, N]: the flexors pulled to 1.5 N over 0.5 s, held, released by
+1.2 s; then the extensors pulled to 1.5 N by 1.7 s and held to the end (2.5 s)."""
+
+
+def _flex_extend(params: Params) -> dict[str, Any]:
+    dorsal = [t for t in params.tendons if params.tendon[t].side == "dorsal"]
+    if not dorsal:
+        from exufinger.params import ParameterError
+
+        raise ParameterError(
+            [
+                "scenario flex-extend: the parameters have no dorsal tendon (an extensor); start from the "
+                "physiological preset (--preset physiological), which has EDC"
+            ]
+        )
+    tables = {t: FLEX_EXTEND_N["extensors" if t in dorsal else "flexors"] for t in params.tendons}
+    return relaxed_run(params, "force", tables, FLEX_EXTEND_N["extensors"][-1][0])
+
+
+register(
+    Scenario(
+        "flex-extend",
+        "Force drive from the relaxed posture: the flexors (FDS, FDP) pulled to 1.5 N and released, then the "
+        "extensor (EDC) pulled to 1.5 N: active flexion, then active extension past the relaxed posture.",
+        "not in the paper (its model has no extensor): the physiological preset's EDC",
+        _flex_extend,
+        group="extensor",
+        preset="physiological",
+    )
+)

@@ -19,7 +19,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from exufinger.params import TENDON_JOINTS, ParameterError, Params, default_params, with_overrides
+from exufinger.params import JOINTS, ParameterError, Params, default_params, with_overrides
 from exufinger.simulation.files import write_atomic
 from exufinger.studies.targets import LITERATURE, PAPER_FIG5, PAPER_FIG6, TOLERANCE, bounds
 
@@ -32,9 +32,6 @@ def literature_summary(tendon: str, joint: str) -> str:
     )
 
 
-FREE = [(t, j) for t in ("FDS", "FDP") for j in TENDON_JOINTS[t]]
-"""The calibrated quantities, in order."""
-
 START = {
     ("FDS", "MCP"): 12.1e-3,
     ("FDS", "PIP"): 8.3e-3,
@@ -44,6 +41,9 @@ START = {
 }
 """The fixed start point of the fit [m]: Ketchum et al. (1978), so that a rerun does not depend on the
 packaged values it regenerates."""
+
+FREE = list(START)
+"""The calibrated quantities, in order: the paper's two flexors' moment arms."""
 
 
 ON_BOUND_M = 1e-5
@@ -112,7 +112,7 @@ def stop_state(result) -> StopState:
 
 
 def arms_vector(params: Params) -> np.ndarray:
-    return np.array([params.tendon.get(t).moment_arm[j] for t, j in FREE])
+    return np.array([params.tendon[t].moment_arm[j] for t, j in FREE])
 
 
 def with_arms(params: Params, x) -> Params:
@@ -271,7 +271,7 @@ def write_defaults(arms: dict[str, dict[str, float]], toml_path: Path) -> None:
     """Replace the ``moment_arm = {...}`` lines of the packaged defaults file with calibrated values [m]."""
     text = toml_path.read_text(encoding="utf-8")
     for tendon, values in arms.items():
-        inner = ", ".join(f"{j} = {round(values[j], 6)!r}" for j in TENDON_JOINTS[tendon])
+        inner = ", ".join(f"{j} = {round(values[j], 6)!r}" for j in JOINTS if j in values)
         line = f"moment_arm = {{ {inner} }}"
         pattern = re.compile(rf"(\[tendon\.{tendon}\][^\[]*?)moment_arm = \{{[^}}]*\}}", re.S)
         text, n = pattern.subn(rf"\g<1>{line}", text, count=1)

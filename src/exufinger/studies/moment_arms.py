@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from exufinger.model.build import build_model
-from exufinger.params import JOINTS, TENDON_JOINTS, TENDONS, ParameterError, Params
+from exufinger.params import JOINTS, ParameterError, Params
 from exufinger.simulation.files import save_figure
 from exufinger.studies.targets import LITERATURE, bounds
 
@@ -70,6 +70,11 @@ def moment_arms(
     return np.array(out)
 
 
+def literature_pairs(params: Params) -> list[tuple[str, str]]:
+    """(tendon, joint) of every crossed joint of a tendon of ``params`` that the literature table has."""
+    return [(t, j) for t in params.tendons for j in params.tendon[t].crossed() if (t, j) in LITERATURE]
+
+
 ON_BOUND_MM = 0.01
 """An arm within this distance [mm] of a literature bound is reported as on the bound, not inside."""
 
@@ -81,27 +86,29 @@ def table(params: Params, n: int = 17) -> dict[str, Any]:
     lengths = PathLengths(params)
     arms: dict[str, dict[str, list[float]]] = {}
     check: dict[str, dict[str, Any]] = {}
-    for tendon in TENDONS:
-        arms[tendon], check[tendon] = {}, {}
-        for joint in TENDON_JOINTS[tendon]:
-            values = moment_arms(params, tendon, joint, np.radians(angles_deg), lengths=lengths) * 1e3
-            lo, hi = bounds(tendon, joint)
-            arms[tendon][joint] = [round(float(v), 6) for v in values]
-            inside = bool(
-                values.min() >= lo * 1e3 - 1e-6 and values.max() <= hi * 1e3 + 1e-6
-            )  # 1 nm: the difference quotient
-            on_bound = min(abs(values.min() - lo * 1e3), abs(values.max() - hi * 1e3)) <= ON_BOUND_MM
-            check[tendon][joint] = {
-                "min_mm": round(float(values.min()), 6),
-                "max_mm": round(float(values.max()), 6),
-                "bounds_mm": [round(lo * 1e3, 6), round(hi * 1e3, 6)],
-                "inside": inside,
-                "status": "OUTSIDE" if not inside else ("ON BOUND" if on_bound else "inside"),
-                "literature": [
-                    {"source": v.source, "low_mm": round(v.low * 1e3, 6), "high_mm": round(v.high * 1e3, 6)}
-                    for v in LITERATURE[(tendon, joint)]
-                ],
-            }
+    for tendon, joint in literature_pairs(params):
+        arms.setdefault(tendon, {})
+        check.setdefault(tendon, {})
+        # an extensor's arm as the magnitude it extends with (-dL/dtheta is negative on the dorsal side)
+        sign = params.tendon[tendon].sign()
+        values = sign * moment_arms(params, tendon, joint, np.radians(angles_deg), lengths=lengths) * 1e3
+        lo, hi = bounds(tendon, joint)
+        arms[tendon][joint] = [round(float(v), 6) for v in values]
+        inside = bool(
+            values.min() >= lo * 1e3 - 1e-6 and values.max() <= hi * 1e3 + 1e-6
+        )  # 1 nm: the difference quotient
+        on_bound = min(abs(values.min() - lo * 1e3), abs(values.max() - hi * 1e3)) <= ON_BOUND_MM
+        check[tendon][joint] = {
+            "min_mm": round(float(values.min()), 6),
+            "max_mm": round(float(values.max()), 6),
+            "bounds_mm": [round(lo * 1e3, 6), round(hi * 1e3, 6)],
+            "inside": inside,
+            "status": "OUTSIDE" if not inside else ("ON BOUND" if on_bound else "inside"),
+            "literature": [
+                {"source": v.source, "low_mm": round(v.low * 1e3, 6), "high_mm": round(v.high * 1e3, 6)}
+                for v in LITERATURE[(tendon, joint)]
+            ],
+        }
     return {
         "angles_deg": [float(a) for a in angles_deg],
         "posture_deg": dict(zip(JOINTS, params.initial.angles_deg())),
@@ -115,7 +122,7 @@ def plot(data: dict[str, Any], path: str | Path, title: str = "") -> Path:
     # a Figure without pyplot: no backend is chosen or changed for the caller
     from matplotlib.figure import Figure
 
-    pairs = [(t, j) for t in TENDONS for j in TENDON_JOINTS[t]]
+    pairs = [(t, j) for t, joints in data["check"].items() for j in joints]
     fig = Figure(figsize=(3.0 * len(pairs), 3.4))
     axes = fig.subplots(1, len(pairs), sharey=True)
     angles = data["angles_deg"]

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from exufinger.params import JOINTS, TENDONS, Params, default_params
+from exufinger.params import JOINTS, Params, default_params
 from exufinger.simulation import interrupts, scenarios
 from exufinger.simulation.files import ResultFolder, save_figure, write_atomic
 from exufinger.simulation.result import Result
@@ -148,10 +148,14 @@ def run_all(
 
 
 def _progress(label: str, k: int, n: int, r: Result, job: str, t0: float) -> None:
-    ch = r.change_deg()
+    if r.stop_reason == "stop_angle":
+        what, ch = "", r.change_deg()
+    else:  # a run to its time limit (the stimulation protocol returns to rest): its largest flexion
+        what = "peak "
+        ch = {j: float(np.max(r[f"theta_{j}_deg"]) - r[f"theta_{j}_deg"][0]) for j in JOINTS}
     print(
-        f"{label}: [{k:2d}/{n}] {job:<26s} t_stop {r.t_stop:.3f} s  "
-        + " ".join(f"{j} {ch[j]:+6.1f}" for j in JOINTS)
+        f"{label}: [{k:2d}/{n}] {job:<26s} t_stop {r.t_stop:.3f} s  {what}"
+        + " ".join(f"{j} {round(ch[j], 1) + 0.0:+6.1f}" for j in JOINTS)
         + f"  ({time.perf_counter() - t0:5.1f} s)",
         file=sys.stderr,
         flush=True,
@@ -500,9 +504,9 @@ def _stimulation_figure(r: Result, path: Path) -> Path:
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, gridspec_kw={"height_ratios": [1.6, 1]})
     plot_angles(r, ax=ax1)
     ax1.set_title("fig8-stimulation (paper Fig. 8: 0 to 2 mA in 3 s, 1 s held, down in 3 s; 30 Hz)")
-    for tn in TENDONS:
+    for tn in r.tendons:
         ax2.plot(r.time, r[f"muscle_force_{tn}"], label=f"{tn} muscle force [N]")
-    table = np.array(r.params.drive.FDS, dtype=float)
+    table = np.array(r.params.drive.table("FDS"), dtype=float)
     current = np.interp(r.time, table[:, 0], table[:, 1])
     ax2.plot(r.time, current, "k--", lw=1, label="stimulation current [mA]")
     ax2.set_xlabel("time [s]")
@@ -572,9 +576,11 @@ def report_markdown(
 def _moment_arm_section(params: Params) -> list[str]:
     lines = []
     for t, j in LITERATURE:
+        if t not in params.tendon:
+            continue
         (lo, hi), src = bounds(t, j), literature_summary(t, j)
         lines.append(
-            f"| {t} | {j} | {1e3 * params.tendon.get(t).moment_arm[j]:.2f} | {1e3 * lo:.1f}-{1e3 * hi:.1f} | {src} |"
+            f"| {t} | {j} | {1e3 * params.tendon[t].moment_arm[j]:.2f} | {1e3 * lo:.1f}-{1e3 * hi:.1f} | {src} |"
         )
     return lines
 
@@ -602,13 +608,15 @@ def _mass_section(params: Params) -> list[str]:
     return lines
 
 
+PAPER_GROUPS = ("reproduction", "stimulation")
+"""The scenario groups the reproduction runs: the paper's simulations and its stimulation experiment."""
 FIGURES = ("fig5-no-passive", "fig6-passive", "fig7-no-proximal-pulleys", "fig8-stimulation", "sensitivity")
 """The figures of the report (PNG files of these names)."""
 OUTPUT_PATTERNS = (
     "REPORT.md",
     "reproduction.json",
     *(f"{name}.png" for name in FIGURES),
-    *(f"runs/{name}.csv" for name in scenarios.names()),
+    *(f"runs/{name}.csv" for group in PAPER_GROUPS for name in scenarios.names(group)),
 )
 """Everything ``reproduce`` writes into its output folder (the folder is replaced as a whole)."""
 
@@ -624,7 +632,7 @@ def reproduce(
     output = ResultFolder(out, OUTPUT_PATTERNS, "reproduce")
     output.check()
     base = params if params is not None else default_params()
-    names = scenarios.names()  # the paper's simulations and its stimulation experiment
+    names = [n for group in PAPER_GROUPS for n in scenarios.names(group)]
     jobs: list[tuple[str, dict[str, Any] | None]] = [(n, None) for n in names]
     jobs += ambiguity_jobs()
     results = run_all(base, jobs, workers)

@@ -15,9 +15,11 @@ simulation failed, the error.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,7 +27,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from exufinger.params import JOINTS, TENDONS, ParameterError, Params, default_params, parse_value
+from exufinger.params import JOINTS, ParameterError, Params, default_params, parse_value
 from exufinger.simulation import interrupts
 from exufinger.simulation.files import ResultFolder, save_figure, write_atomic
 
@@ -33,15 +35,17 @@ SCHEMA = "exufinger-sweep/1"
 OUTPUT_PATTERNS = ("sweep.csv", "sweep.json", "sweep.png")
 """The files of a sweep's output folder (the folder is replaced as a whole)."""
 
-METRIC_UNITS: dict[str, str] = {
-    "t_stop": "s",
-    "stop_reason": "",
-    **{f"change_{j}_deg": "deg" for j in JOINTS},
-    **{f"final_{j}_deg": "deg" for j in JOINTS},
-    **{f"max_tension_{t}": "N" for t in TENDONS},
-    "error": "",
-}
-"""The columns every sweep row has after the point's own values, with their units."""
+
+def metric_units(tendons: tuple[str, ...]) -> dict[str, str]:
+    """The columns every sweep row has after the point's own values, with their units, for ``tendons``."""
+    return {
+        "t_stop": "s",
+        "stop_reason": "",
+        **{f"change_{j}_deg": "deg" for j in JOINTS},
+        **{f"final_{j}_deg": "deg" for j in JOINTS},
+        **{f"max_tension_{t}": "N" for t in tendons},
+        "error": "",
+    }
 
 
 # ----------------------------------------------------------------------------------------------
@@ -93,13 +97,13 @@ def _metrics(result) -> dict[str, Any]:
     row.update({f"change_{j}_deg": change[j] for j in JOINTS})
     row.update({f"final_{j}_deg": final[j] for j in JOINTS})
     # a slack rope's regularization (a tiny negative force) as 0, as in `exufinger run`
-    row.update({f"max_tension_{t}": max(0.0, float(np.max(result[f"tension_{t}"]))) for t in TENDONS})
+    row.update({f"max_tension_{t}": max(0.0, float(np.max(result[f"tension_{t}"]))) for t in result.tendons})
     row["error"] = ""
     return row
 
 
-def _failed(message: str) -> dict[str, Any]:
-    row: dict[str, Any] = {k: math.nan for k in METRIC_UNITS}
+def _failed(message: str, tendons: tuple[str, ...]) -> dict[str, Any]:
+    row: dict[str, Any] = {k: math.nan for k in metric_units(tendons)}
     row.update(stop_reason="error", error=message)
     return row
 
@@ -122,7 +126,7 @@ def run_point(task: Mapping[str, Any]) -> dict[str, Any]:
         row.update(_metrics(result))
         release(result.meta["model"].mbs)
     except SimulationError as exc:
-        row.update(_failed(str(exc)))
+        row.update(_failed(str(exc), data["base"].tendons))
     return row
 
 
@@ -139,6 +143,13 @@ class SweepResult:
     wall_time: float
     """[s] for all simulations, validation excluded."""
     meta: dict[str, Any] = field(default_factory=dict)
+    tendons: tuple[str, ...] = ()
+    """The tendons of the swept parameters (a ``max_tension_<tendon>`` column each)."""
+
+    @property
+    def units(self) -> dict[str, str]:
+        """The metric columns and their units (:func:`metric_units`)."""
+        return metric_units(self.tendons)
 
     @property
     def throughput(self) -> float:
@@ -160,7 +171,7 @@ class SweepResult:
             "backend": self.backend,
             "wall_time_s": round(self.wall_time, 4),
             "simulations_per_s": round(self.throughput, 4),
-            "units": METRIC_UNITS,
+            "units": self.units,
             **self.meta,
             "rows": [{k: _json_value(v) for k, v in row.items()} for row in self.rows],
         }
@@ -169,9 +180,10 @@ class SweepResult:
         return write_atomic(path, json.dumps(self.to_json_dict(), indent=1) + "\n")
 
     def to_csv(self, path: str | Path) -> Path:
-        """One row per point: index, the varied keys, then :data:`METRIC_UNITS` (units in the header)."""
-        names = ["index"] + self.keys + list(METRIC_UNITS)
-        header = ",".join(f"{n} [{METRIC_UNITS[n]}]" if METRIC_UNITS.get(n) else n for n in names)
+        """One row per point: index, the varied keys, then the metrics of :attr:`units` (units in the header)."""
+        units = self.units
+        names = ["index"] + self.keys + list(units)
+        header = ",".join(f"{n} [{units[n]}]" if units.get(n) else n for n in names)
         lines = [header] + [",".join(_csv_cell(row[n]) for n in names) for row in self.rows]
         return write_atomic(path, "\n".join(lines) + "\n")
 
@@ -269,21 +281,31 @@ def sweep(
     workers = min(workers, len(design))  # no more processes than runs
     backend = "mpi" if mpi else ("multiprocessing" if workers > 1 else "serial")
     t0 = time.perf_counter()
-    _, rows = ParameterVariation(
-        run_point,
-        {"point": list(range(len(design)))},
-        parameterFunctionData=data,
-        useMultiProcessing=backend != "serial",
-        numberOfThreads=workers,
-        useMPI=mpi,
-        showProgress=progress,
-    )
+    # ParameterVariation prints its serial progress to stdout: to stderr, so that stdout stays the caller's
+    with contextlib.redirect_stdout(sys.stderr):
+        _, rows = ParameterVariation(
+            run_point,
+            {"point": list(range(len(design)))},
+            parameterFunctionData=data,
+            useMultiProcessing=backend != "serial",
+            numberOfThreads=workers,
+            useMPI=mpi,
+            showProgress=progress,
+        )
     wall = time.perf_counter() - t0
     if mpi:
         from mpi4py import MPI
 
         workers = max(1, MPI.COMM_WORLD.Get_size() - 1)
-    return SweepResult(scenario=scenario, keys=keys, rows=list(rows), workers=workers, backend=backend, wall_time=wall)
+    return SweepResult(
+        scenario=scenario,
+        keys=keys,
+        rows=list(rows),
+        workers=workers,
+        backend=backend,
+        wall_time=wall,
+        tendons=base.tendons,
+    )
 
 
 def _check_design(design: list[dict[str, Any]], scenario: str, base: Params, overrides: dict[str, Any]) -> None:

@@ -6,6 +6,8 @@ Data sets (``data/validation.toml``, with their citations):
   and DIP. Each tendon alone is pulled with a slow force ramp from the relaxed posture (the posture where the
   passive torques vanish); at the instant its total flexion equals the study's, each joint's share of it is
   compared with the study's share;
+- **tendon excursion** over 0-90 deg of each joint alone (the MyoHand model; An et al. 1983's regressions were
+  not available): the model's path-length change, no simulation;
 - **moment-arm order**: FDP's PIP moment arm above FDS's, as every anatomical source has it;
 - **electrical stimulation** (the paper's own Fig. 8, qualitatively): the rows of the reproduction report for
   ``fig8-stimulation``, per preset.
@@ -26,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from exufinger.params import JOINTS, PRESETS, TENDONS, Params, default_params, with_overrides
+from exufinger.params import JOINTS, PRESETS, Params, default_params, with_overrides
 from exufinger.simulation.files import ResultFolder, save_figure, write_atomic
 from exufinger.simulation.result import Result
 from exufinger.studies.reproduce import cell
@@ -57,15 +59,22 @@ def single_tendon_run(params: Params, tendon: str) -> Result:
     from exufinger.simulation.scenarios import relaxed_run
 
     ramp = DATA["single_tendon"]["ramp_N"]
-    tables = {tn: ramp if tn == tendon else [[0.0, 0.0]] for tn in TENDONS}
+    tables = {tn: ramp if tn == tendon else [[0.0, 0.0]] for tn in params.tendons}
     overrides = relaxed_run(params, "force", tables, ramp[-1][0])
     return run_params(with_overrides(params, overrides), f"single-tendon-{tendon}")
 
 
-def shares_at_total(r: Result, total_deg: float) -> tuple[dict[str, float], float] | None:
-    """Each joint's share [%] of the flexion at the first sample where the total flexion (the sum of the
-    three changes from the start) reaches ``total_deg``, and the time [s] of that sample; None if never."""
-    change = np.column_stack([r[f"theta_{j}_deg"] - r[f"theta_{j}_deg"][0] for j in JOINTS])
+def single_tendon_data() -> dict[str, dict[str, float]]:
+    """The single-tendon data sets by tendon: each joint's published rotation [deg] (flexion for a flexor,
+    extension for an extensor)."""
+    return _tables(DATA["single_tendon"])
+
+
+def shares_at_total(r: Result, total_deg: float, sign: float = 1.0) -> tuple[dict[str, float], float] | None:
+    """Each joint's share [%] of the rotation at the first sample where the total rotation (the sum of the
+    three changes from the start; flexion, or extension with ``sign`` -1) reaches ``total_deg``, and the time
+    [s] of that sample; None if never."""
+    change = np.column_stack([sign * (r[f"theta_{j}_deg"] - r[f"theta_{j}_deg"][0]) for j in JOINTS])
     total = change.sum(axis=1)
     reached = np.nonzero(total >= total_deg)[0]
     if len(reached) == 0:
@@ -77,18 +86,25 @@ def shares_at_total(r: Result, total_deg: float) -> tuple[dict[str, float], floa
 def single_tendon_checks(preset: str, params: Params) -> tuple[list[Check], dict[str, Any]]:
     data = DATA["single_tendon"]
     tol, still = data["share_tolerance_pp"], data["no_motion_pp"]
-    checks, record = [], {}
-    for tn in TENDONS:
-        published = data[tn]
+    checks: list[Check] = []
+    record: dict[str, Any] = {}
+    for tn, published in single_tendon_data().items():
         total = sum(published.values())
         share_pub = {j: 100.0 * published[j] / total for j in JOINTS}
-        found = shares_at_total(single_tendon_run(params, tn), total)
         record[tn] = {"published_share_pct": share_pub, "total_deg": total, "model": None}
+        if tn not in params.tendon:
+            checks += [Check(preset, "single tendon", f"{tn} share of {j}", round(share_pub[j], 1), "no such tendon",
+                             "%", f"{tol:g} points", False, f"the {preset} preset has no {tn} tendon")
+                       for j in JOINTS]  # fmt: skip
+            continue
+        sign = params.tendon[tn].sign()
+        motion = "flexion" if sign > 0 else "extension"
+        found = shares_at_total(single_tendon_run(params, tn), total, sign)
         for j in JOINTS:
             if found is None:
                 checks.append(Check(preset, "single tendon", f"{tn} share of {j}", round(share_pub[j], 1),
                                     "not reached", "%", f"{tol:g} points", False,
-                                    f"the ramp did not reach {total:.1f} deg of total flexion"))  # fmt: skip
+                                    f"the ramp did not reach {total:.1f} deg of total {motion}"))  # fmt: skip
                 continue
             shares, t = found
             share = shares[j]
@@ -98,15 +114,48 @@ def single_tendon_checks(preset: str, params: Params) -> tuple[list[Check], dict
                 ok, tolerance = abs(share - share_pub[j]) <= tol, f"{tol:g} points"
             checks.append(
                 Check(preset, "single tendon", f"{tn} share of {j}", round(share_pub[j], 1), round(share, 1) + 0.0, "%",
-                      tolerance, bool(ok), f"at {total:.1f} deg total flexion, reached at t = {t:.3f} s")
+                      tolerance, bool(ok), f"at {total:.1f} deg total {motion}, reached at t = {t:.3f} s")
             )  # fmt: skip
         if found is not None:
             record[tn]["model"] = {"share_pct": found[0], "t_s": found[1]}
     return checks, record
 
 
+def excursion_checks(preset: str, params: Params) -> list[Check]:
+    """Each tendon's excursion [mm] for 0 -> 90 deg of one joint alone (the others at 0) against the data
+    set's, shortening positive: the path length at 0 deg minus at 90 deg, from the model's own ropes."""
+    from exufinger.studies.moment_arms import PathLengths
+
+    data = DATA["excursion"]
+    tol, still = data["tolerance_pct"], data["no_excursion_mm"]
+    lengths = PathLengths(params) if any(t in params.tendon for t in _tables(data)) else None
+    checks = []
+    for tn, published in _tables(data).items():
+        for k, j in enumerate(JOINTS):
+            quantity, value = f"{tn} excursion over {j} 0-90 deg", published[j]
+            if lengths is None or tn not in params.tendon:
+                checks.append(Check(preset, "tendon excursion", quantity, value, "no such tendon", "mm",
+                                    f"{tol:g} %", False, f"the {preset} preset has no {tn} tendon"))  # fmt: skip
+                continue
+            flexed = np.zeros(3)
+            flexed[k] = np.pi / 2
+            model = 1e3 * (lengths.length(tn, np.zeros(3)) - lengths.length(tn, flexed))
+            if value == 0.0:
+                ok, tolerance = abs(model) <= still, f"at most {still:g} mm"
+            else:
+                ok, tolerance = abs(model - value) <= tol / 100 * abs(value), f"{tol:g} %"
+            checks.append(Check(preset, "tendon excursion", quantity, value, round(model, 2) + 0.0, "mm", tolerance,
+                                bool(ok), "constant moment arms: the arm times 90 deg"))  # fmt: skip
+    return checks
+
+
+def _tables(data: dict[str, Any]) -> dict[str, dict[str, float]]:
+    """The per-tendon tables of a data set (keys MCP, PIP, DIP)."""
+    return {k: v for k, v in data.items() if isinstance(v, dict) and set(v) == set(JOINTS)}
+
+
 def order_check(preset: str, params: Params) -> Check:
-    fdp, fds = params.tendon.FDP.moment_arm["PIP"], params.tendon.FDS.moment_arm["PIP"]
+    fdp, fds = params.tendon["FDP"].moment_arm["PIP"], params.tendon["FDS"].moment_arm["PIP"]
     return Check(preset, "moment-arm order", "PIP moment arm FDP > FDS", True, bool(fdp > fds), "bool", "exact",
                  bool(fdp > fds), f"FDP {1e3 * fdp:.2f} mm, FDS {1e3 * fds:.2f} mm")  # fmt: skip
 
@@ -131,7 +180,8 @@ def validate(out: str | Path = "validation", presets: tuple[str, ...] = tuple(PR
     for preset in presets:
         params = default_params(preset)
         single, records[preset] = single_tendon_checks(preset, params)
-        checks += single + [order_check(preset, params)] + stimulation_checks(preset, params)
+        checks += single + excursion_checks(preset, params) + [order_check(preset, params)]
+        checks += stimulation_checks(preset, params)
     with output as folder:
         figure = _figure(records, folder / "validation.png")
         elapsed = round(time.perf_counter() - t0, 1)
@@ -147,10 +197,12 @@ def _figure(records: dict[str, Any], path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(TENDONS), figsize=(10, 4), sharey=True)
+    tendons = list(single_tendon_data())
+    fig, axes = plt.subplots(1, len(tendons), figsize=(5 * len(tendons), 4), sharey=True, squeeze=False)
+    axes = axes[0]
     width = 0.8 / (1 + len(records))
     x = np.arange(len(JOINTS))
-    for ax, tn in zip(axes, TENDONS):
+    for ax, tn in zip(axes, tendons):
         first = next(iter(records.values()))[tn]
         ax.bar(x, [first["published_share_pct"][j] for j in JOINTS], width, color="0.6", label="Nimbarte 2008")
         for k, (preset, rec) in enumerate(records.items(), 1):
@@ -158,9 +210,9 @@ def _figure(records: dict[str, Any], path: Path) -> Path:
             if model is not None:
                 ax.bar(x + k * width, [model["share_pct"][j] for j in JOINTS], width, label=f"exufinger {preset}")
         ax.set_xticks(x + 0.5 * width * len(records), JOINTS)
-        ax.set_title(f"{tn} alone: share of the flexion")
+        ax.set_title(f"{tn} alone: share of the rotation")
         ax.axhline(0.0, color="k", lw=0.8)
-    axes[0].set_ylabel("share of the total flexion [%]")
+    axes[0].set_ylabel("share of the total rotation [%]")
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     saved = save_figure(fig, path)
@@ -193,7 +245,8 @@ def _markdown(checks: list[Check], presets: tuple[str, ...], elapsed: float, fig
         )
     lines += [
         "",
-        "Single-tendon loading: " + DATA["single_tendon"]["source"] + ". Moment-arm order: "
+        "Single-tendon loading: " + DATA["single_tendon"]["source"] + ". Tendon excursion: "
+        + DATA["excursion"]["source"] + ". Moment-arm order: "
         + DATA["moment_arm_order"]["source"] + ". Stimulation: the paper's Fig. 8 (qualitative findings of its "
         "text). The passive torque-angle data behind Table 2 are not published, so they cannot be checked.",
         "",
