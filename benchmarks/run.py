@@ -16,7 +16,9 @@ measures, in one run (see docs/PERFORMANCE.md for the method and the recorded fi
 - ``sweep``: sweep throughput (simulations per second) on 1 and 2 workers (multiprocessing) and, where
   mpiexec exists, on 2 MPI workers;
 - ``breakdown``: where the time of one FMU communication step goes, in process: Exudyn's SolveSteps, the
-  fault checks, the rest of the Python step, the outputs (bench_breakdown.py).
+  fault checks, the rest of the Python step, the outputs (bench_breakdown.py);
+- ``peer``: the same model in MuJoCo (bench_mujoco.py, the ``bench`` extra), its deviation from exufinger
+  and the cost ratio of exufinger's fast path to MuJoCo's (skipped without mujoco).
 
 ``targets`` compares the figures with the performance targets. Timings on a shared machine are
 noisy: every figure is the fastest of ``--repeat`` runs. ``--quick`` is a smoke test (seconds, no targets).
@@ -42,18 +44,20 @@ sys.path.insert(0, str(HERE))
 
 import bench_breakdown  # noqa: E402  (benchmarks/ is a folder of scripts, not a package)
 import bench_fmu  # noqa: E402
+import bench_mujoco  # noqa: E402
 import bench_steps  # noqa: E402
 
 import exufinger as ef  # noqa: E402
 from exufinger.simulation.files import write_atomic  # noqa: E402
 
-SECTIONS = ("step_cost", "simulate", "reproduce", "fmu", "sweep", "breakdown")
+SECTIONS = ("step_cost", "simulate", "reproduce", "fmu", "sweep", "breakdown", "peer")
 TARGETS = {
     "step_cost_ratio_symbolic_to_floor": ("<=", 1.3),
     "fmu_real_time_factor": (">=", 25.0),
     "fmu_real_time_factor_with_io": (">=", 20.0),
     "reproduce_wall_s": ("<=", 3.0),
     "sweep_speedup_2_workers": (">=", 1.7),
+    "peer_ratio_fast_to_mujoco": ("<=", 1.0),
 }
 """Performance targets (issue #17 where it sets one): the measured key, the comparison and the bound."""
 
@@ -172,6 +176,9 @@ def check_targets(results: dict[str, Any]) -> dict[str, Any]:
         measured["reproduce_wall_s"] = min(walls)
     if "speedup_2_workers" in results.get("sweep", {}):
         measured["sweep_speedup_2_workers"] = results["sweep"]["speedup_2_workers"]
+    peer = results.get("peer", {}).get("step_0.1ms", {})
+    if "ratio_fast_to_mujoco" in peer:
+        measured["peer_ratio_fast_to_mujoco"] = peer["ratio_fast_to_mujoco"]
     out = {}
     for key, (op, target) in TARGETS.items():
         value = measured[key]
@@ -213,6 +220,8 @@ def run(sections: list[str], repeat: int, quick: bool) -> dict[str, Any]:
             results[name] = sweep_throughput(2 if quick else 8, repeat)
         elif name == "breakdown":
             results[name] = bench_breakdown.step_breakdown(stop=0.02 if quick else 0.5, repeat=repeat)
+        elif name == "peer":
+            results[name] = bench_mujoco.peer_section(repeat, quick)
         results[name]["section_wall_s"] = round(time.perf_counter() - t0, 2)
     results["machine"]["load_average_end"] = _load_average()
     results["total_wall_s"] = round(time.perf_counter() - t_all, 2)

@@ -216,6 +216,7 @@ def performance_figures() -> str:
          f"{sw['workers_2']['simulations_per_s']:.2f} simulations/s: **{sw['speedup_2_workers']:.2f}x**",
          targets["sweep_speedup_2_workers"]["target"] + "x", met("sweep_speedup_2_workers")),
         ("sweep, 2 MPI workers (`mpiexec -n 3`)", mpi_text, "", ""),
+        *_peer_rows(b.get("peer", {}), targets),
     ]  # fmt: skip
     load = f"load average {m['load_average_start'][0]} at the start, {m['load_average_end'][0]} at the end"
     lines = [
@@ -229,6 +230,44 @@ def performance_figures() -> str:
     return "\n".join(lines) + "\n"
 
 
+def _peer_rows(peer: dict, targets: dict) -> list[tuple[str, str, str, str]]:
+    """The MuJoCo rows of the performance table (benchmarks/bench_mujoco.py)."""
+    if "step_0.1ms" not in peer:
+        return [("MuJoCo peer", peer.get("skipped", "not measured"), "", "")]
+    rows = []
+    for label, key in (("0.1 ms", "step_0.1ms"), ("1 ms", "step_1ms")):
+        c = peer[key]
+        rows.append(
+            (
+                f"MuJoCo {peer['mujoco']} (implicitfast, {label}) cost per simulated second, Fig. 6",
+                f"{c['mujoco_cost_s_per_simulated_s']:.4f} s ({c['mujoco_max_deviation_deg']:.3f} deg from exufinger's "
+                f"reference run)",
+                "",
+                "",
+            )
+        )
+    c, t = peer["step_0.1ms"], targets.get("peer_ratio_fast_to_mujoco", {})
+    met = "yes" if t.get("met") else ("**no**" if t.get("met") is False else "not measured")
+    rows.append(
+        (
+            "exufinger fast path (symbolic, moment-arm ropes, adaptive) / defaults, cost per simulated second",
+            f"{c['exufinger_fast_cost_s_per_simulated_s']:.4f} s ({c['exufinger_fast_max_deviation_deg']:.1e} deg) / "
+            f"{c['exufinger_default_cost_s_per_simulated_s']:.3f} s",
+            "",
+            "",
+        )
+    )
+    rows.append(
+        (
+            "exufinger fast path / MuJoCo at 0.1 ms",
+            f"**{c['ratio_fast_to_mujoco']:.2f}** (defaults: {c['ratio_default_to_mujoco']:.1f})",
+            t.get("target", "<= 1"),
+            met,
+        )
+    )
+    return rows
+
+
 def step_breakdown() -> str:
     """Where one FMU communication step's time goes (the ``breakdown`` and ``fmu`` sections of the committed
     benchmark run; docs/PERFORMANCE.md)."""
@@ -237,7 +276,7 @@ def step_breakdown() -> str:
     finger, empty = fmu["finger"], fmu["empty"]
     total = d["do_step_us"]
     per_call = finger["with_io"]["us_per_step"] - finger["do_step"]["us_per_step"] - d["outputs_us"]
-    calls = finger["with_io"]["inputs_set"] + finger["with_io"]["outputs_read"]
+    n_in, n_out = finger["with_io"]["inputs_set"], finger["with_io"]["outputs_read"]
     rows = [
         ("Exudyn `SolveSteps` (implicit steps and the Python pre-step function)", d["solve_steps_us"]),
         ("fault checks (`Sampler.check`: plausibility, routing range)", d["checks_us"]),
@@ -256,8 +295,8 @@ def step_breakdown() -> str:
         f"| **doStep in process** | **{total:.1f}** | 100 % |",
         f"| computing every output once (a master that reads them) | {d['outputs_us']:.1f} | |",
         f"| pythonfmu and fmpy per doStep (the empty FMU) | {empty['do_step']['us_per_step']:.1f} | |",
-        f"| pythonfmu and fmpy for {calls} variable calls (FMU `with_io` minus doStep minus outputs) | "
-        f"{per_call:.1f} | |",
+        f"| pythonfmu and fmpy setting {n_in} inputs and reading {n_out} outputs, one call each (FMU `with_io` "
+        f"minus doStep minus outputs) | {per_call:.1f} | |",
         "",
         f"Through fmpy the FMU as built took {finger['do_step']['us_per_step']:.0f} µs per doStep and "
         f"{finger['with_io']['us_per_step']:.0f} µs with its inputs set and every output read. The engine floor "

@@ -84,6 +84,17 @@ FALLBACK_BY_KIND = {
     "Boolean": False,
     "String": "",
 }
+CONVERT = {
+    "Real": float,
+    "Float64": float,
+    "Integer": int,
+    "Int32": int,
+    "Int64": int,
+    "UInt64": int,
+    "Boolean": bool,
+    "String": str,
+}
+"""How pythonfmu(3) converts a getter's value per variable type (its ``get_<type>``)."""
 REFUSED_STATE = "exufinger_refused_state"
 """Key of the stand-in state that :meth:`CoreCalls._fmu_state_from_bytes` returns for bytes it refuses."""
 STATE_KEYS = {"values", "inputs", "initialized", "error", "cosim"}
@@ -95,6 +106,13 @@ def _guarded_get(name: str, kind: str) -> Any:
     with the fallback value and a logged error instead of an exception, which pythonfmu would make fatal."""
 
     def get(self: Any, vrs: list[int]) -> list[Any]:
+        known = self._names(kind, False)
+        try:
+            names = [known[vr] for vr in vrs]
+        except (KeyError, TypeError):  # an unknown or mistyped value reference: one by one, below
+            names = None
+        if names is not None:  # the usual call: every value reference is one of this type's
+            return self._get_many(names, kind)
         base = getattr(super(CoreCalls, self), f"get_{name}")
         problems = [(vr, self._refusal(vr, kind, False)) for vr in vrs]
         if not any(why for _, why in problems):
@@ -116,8 +134,13 @@ def _guarded_set(name: str, kind: str) -> Any:
     (unknown, another type, an output) instead of raising; the others are set."""
 
     def set_(self: Any, vrs: list[int], values: list[Any]) -> None:
-        base = getattr(super(CoreCalls, self), f"set_{name}")
         vrs, values = list(vrs), list(values)
+        known = self._names(kind, True)
+        if all(isinstance(vr, int) and vr in known for vr in vrs):  # the usual call: straight to the core
+            for vr, value in zip(vrs, values):
+                self._set(known[vr], value)
+            return None
+        base = getattr(super(CoreCalls, self), f"set_{name}")
         refused = {i: self._refusal(vr, kind, True) for i, vr in enumerate(vrs)}
         if not any(refused.values()):
             return base(vrs, values)
@@ -177,6 +200,28 @@ class CoreCalls:
         problems = packed_variable_problems(resources, {vr: v.name for vr, v in self.vars.items()})
         if problems and self.core.error is None:  # a reason found at start-up (e.g. the version) comes first
             self.core.error = problems[0]
+
+    def _names(self, kind: str, setting: bool) -> dict[int, str]:
+        """Value reference -> name of the variables of type ``kind`` (settable ones with ``setting``): the
+        value references :meth:`_refusal` lets through, looked up once (the variables are fixed)."""
+        cache = self.__dict__.setdefault("_exufinger_names", {})
+        key = (kind, setting)
+        if key not in cache:
+            cache[key] = {
+                vr: var.name
+                for vr, var in self.vars.items()
+                if type(var).__name__ == kind and not (setting and var.setter is None)
+            }
+        return cache[key]
+
+    def _get_many(self, names: list[str], kind: str) -> list[Any]:
+        """The values of the variables ``names`` (all of type ``kind``), as pythonfmu's getters give them;
+        one by one through :meth:`_get` (which logs) if the core cannot answer them together."""
+        convert = CONVERT[kind]
+        try:
+            return [convert(v) for v in self.core.get_many(names)]
+        except Exception:
+            return [convert(self._get(n, FALLBACK_BY_KIND[kind])) for n in names]
 
     def _get(self, name: str, fallback: Any) -> Any:
         try:

@@ -387,3 +387,23 @@ def test_docs_list_every_variable():
     text = (ROOT / "docs" / "FMU.md").read_text()
     rows = set(re.findall(r"^\| [^|]* \| `([^`]+)` \|", text, flags=re.M))
     assert rows == {v.name for v in fmu_variables()} | {"time"}
+
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_one_call_for_many_variables_answers_as_one_call_each(fmus, fmi):
+    """The slave answers a getReal / getFloat64 of many value references in one pass (outputs computed once);
+    it gives what one call per variable gives, parameters and inputs included, and a list with one unknown
+    value reference still answers the others (and the unknown one with NaN)."""
+    s = Slave(fmus[fmi], log=True)
+    s.set({"force_FDS": 0.5, "tendon.FDS.speed": 0.03})
+    s.advance(20)
+    names = [n for n, v in s.vars.items() if v.type in ("Real", "Float64") and n != "time"]
+    together = s.get(names)
+    one_by_one = np.array([s.value(n) for n in names])
+    np.testing.assert_array_equal(together, one_by_one)
+    assert together[names.index("tendon.FDS.speed")] == 0.03 and together[names.index("force_FDS")] == 0.5
+    vrs = [s.vars["theta_PIP"].valueReference, 99999, s.vars["tension_FDP"].valueReference]
+    mixed = s.fmu.getFloat64(vrs) if s.v3 else s.fmu.getReal(vrs)
+    assert mixed[0] == s.value("theta_PIP") and math.isnan(mixed[1]) and mixed[2] == s.value("tension_FDP")
+    assert any("no variable has value reference 99999" in m for _, m in s.messages())
+    s.close()

@@ -115,6 +115,24 @@ class FmuCore:
             return math.nan if var.type == "Real" else False
         return self.cosim.outputs[name]
 
+    def get_many(self, names: list[str]) -> list[Any]:
+        """:meth:`get` of each of ``names``, with the outputs computed once."""
+        outputs = None
+        out = []
+        for name in names:
+            var = self.variables[name]
+            if var.causality == "parameter":
+                out.append(self.values[name])
+            elif var.causality == "input":
+                out.append(self.inputs[name])
+            elif self._cosim is None and self.error is not None:
+                out.append(math.nan if var.type == "Real" else False)
+            else:
+                if outputs is None:
+                    outputs = self.cosim.outputs
+                out.append(outputs[name])
+        return out
+
     def set(self, name: str, value: Any) -> str | None:
         """Set a parameter or input. Raises ValueError for a refused value; returns a warning message for
         an accepted value worth a warning (a force input turning negative, which acts as 0), else None."""

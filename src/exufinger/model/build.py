@@ -202,6 +202,8 @@ class FingerModel:
     joint_limits: dict[str, int] = field(default_factory=dict)
     """The limit-stop connector of each joint (``joint_limits.enabled``), by joint name."""
     _rotation_indices: tuple[int, int, int] | None = field(default=None, repr=False)
+    _drive_indices: dict[str, int] = field(default_factory=dict, repr=False)
+    _passive_kernels: list[Any] | None = field(default=None, repr=False)
 
     @property
     def tendons(self) -> tuple[str, ...]:
@@ -269,6 +271,29 @@ class FingerModel:
             return float(self.moment_arm_ropes.tension(tendon, theta, omega, s, s_t))
         return float(self.mbs.GetObjectOutput(self.ropes[tendon], exu.OutputVariableType.ForceLocal))
 
+    def rope_tensions(self, state: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, float]:
+        """:meth:`rope_tension` of every tendon [N], reading the drive coordinates once."""
+        theta, omega = state if state is not None else self.joint_state()
+        ropes = self.moment_arm_ropes
+        out: dict[str, float] = {}
+        if ropes is not None:
+            sd = self.mbs.systemData
+            q, v = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()
+            for tn in ropes.tendons:
+                k = self._drive_index(tn)
+                out[tn] = float(ropes.tension(tn, theta, omega, q[k], v[k]))
+        for tn in self.tendons:
+            if tn not in out:
+                out[tn] = float(self.mbs.GetObjectOutput(self.ropes[tn], exu.OutputVariableType.ForceLocal))
+        return {tn: out[tn] for tn in self.tendons}
+
+    def _drive_index(self, tendon: str) -> int:
+        """ODE2 index of ``tendon``'s drive coordinate."""
+        index = self._drive_indices.get(tendon)
+        if index is None:
+            index = self._drive_indices[tendon] = self.mbs.GetNodeODE2Index(self.rope_nodes[tendon])
+        return index
+
     def drive_coordinate(self, tendon: str, t: float) -> tuple[float, float]:
         """Shortening [m] of ``tendon``'s proximal end and its rate [m/s] at time ``t`` [s] (now): prescribed
         in length drive, the drive coordinate's state otherwise."""
@@ -296,10 +321,16 @@ class FingerModel:
             return np.zeros(3)
         theta, omega = state if state is not None else self.joint_state()
         delayed = self.history.delayed(t)
+        passive = self.params.passive
+        if self._passive_kernels is None:
+            sign = passive.history_sign
+            self._passive_kernels = [passive_torque.joint_kernel(passive.joint(j), sign) for j in JOINTS]
+        angles = [float(a) for a in theta]
+        args = passive_torque.static_arguments(passive, angles)
         return np.array(
             [
-                passive_torque.joint_torque(self.params.passive, j, theta, omega[i], delayed[i])
-                for i, j in enumerate(JOINTS)
+                float(kernel(args[i], angles[i], float(omega[i]), float(delayed[i])))
+                for i, kernel in enumerate(self._passive_kernels)
             ]
         )
 

@@ -93,6 +93,9 @@ class Sampler:
         self._jump = math.pi * min(radii) if radii else math.inf
         self.muscles = tuple(t for t in self.tendons if t in model.drive.muscles)
         """The tendons with a muscle (their muscle signals are recorded)."""
+        self._checked: tuple[np.ndarray, np.ndarray] | None = None
+        self._tensions: dict[str, float] = {}
+        """The state :meth:`check` returned last and its rope tensions (reused by :meth:`signals`)."""
         lim = model.params.joint_limits
         margin = RANGE_MARGIN_DEG if lim.enabled else UNLIMITED_MARGIN_DEG
         self._bounds = (
@@ -137,6 +140,7 @@ class Sampler:
             raise SimulationError(f"non-finite state at t = {t:.4f} s (solver diverged)", time=t)
         self._check_tensions(t, theta, omega)
         lo, hi, rate = self._bounds
+        self._checked = (theta, omega)
         if (
             abs(omega[0]) > rate
             or abs(omega[1]) > rate
@@ -146,12 +150,13 @@ class Sampler:
             or not lo[2] <= theta[2] <= hi[2]
         ):
             self._refuse_unphysical(t, theta, omega)
-        return theta, omega
+        return self._checked
 
     def _check_tensions(self, t: float, theta, omega) -> None:
-        """SimulationError if a rope carries more than :data:`MAX_TENSION_N`."""
-        for tn in self.tendons:
-            tension = self.model.rope_tension(tn, (theta, omega))
+        """SimulationError if a rope carries more than :data:`MAX_TENSION_N`; keeps the tensions for
+        :meth:`signals` of the same instant."""
+        self._tensions = self.model.rope_tensions((theta, omega))
+        for tn, tension in self._tensions.items():
             if tension > MAX_TENSION_N:
                 raise SimulationError(
                     f"tendon {tn}: tension {tension:.4g} N at t = {t:.4f} s, more than a tendon can carry "
@@ -196,6 +201,7 @@ class Sampler:
         """Every signal now, time ``t`` [s], from the :meth:`check` result ``state`` of this instant."""
         m = self.model
         theta, omega = state
+        tensions = self._tensions if state is self._checked else m.rope_tensions(state)
         row: dict[str, float] = {}
         for i, j in enumerate(JOINTS):
             row[f"theta_{j}"] = float(theta[i])
@@ -203,7 +209,7 @@ class Sampler:
             row[f"omega_{j}"] = float(omega[i])
         for tn in self.tendons:
             length = m.rope_length(tn, state)
-            tension = m.rope_tension(tn, state)
+            tension = tensions[tn]
             row[f"tension_{tn}"] = tension
             row[f"path_length_{tn}"] = length
             row[f"excursion_{tn}"] = m.initial_path_length[tn] - length
@@ -229,7 +235,8 @@ class Sampler:
             row[f"fiber_length_{tn}"] = lm
             row[f"fiber_velocity_{tn}"] = vm
             row[f"muscle_force_{tn}"] = muscle.force(t, s, s_t) if pulling else 0.0
-        if not all(math.isfinite(v) for v in row.values()):
+        # (nan and inf propagate through the sum; it overflows only where a value is near the float range)
+        if not math.isfinite(sum(row.values())) and not all(math.isfinite(v) for v in row.values()):
             raise SimulationError(f"non-finite state at t = {t:.4f} s (solver diverged)", time=t)
         return row
 
