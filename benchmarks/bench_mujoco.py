@@ -152,17 +152,19 @@ def compare(scenario: str = "fig6-passive", timestep: float = 1e-4, repeat: int 
     ref_deg = np.column_stack([reference[f"theta_{j}_deg"][:n] for j in JOINTS])
     deviation = float(np.abs(peer["angles_deg"][:n] - ref_deg).max())
 
-    def cost(overrides: dict[str, Any]) -> tuple[float, ef.Result]:
+    def cost(overrides: dict[str, Any]) -> tuple[float, float, ef.Result]:
+        """Cost per simulated second [s/s] of the fastest of ``repeat`` runs and of the first (which also
+        meshes the bone graphics and scans the routing, both kept for later runs of the same geometry)."""
         walls, last = [], None
         for _ in range(repeat):
             t0 = time.perf_counter()
             last = ef.simulate(scenario, overrides=overrides)
             walls.append(time.perf_counter() - t0)
         assert last is not None
-        return min(walls) / last.t_stop, last
+        return min(walls) / last.t_stop, walls[0] / last.t_stop, last
 
-    fast_cost, fast_run = cost(fast)
-    default_cost, _ = cost({})
+    fast_cost, fast_first, fast_run = cost(fast)
+    default_cost, _, _ = cost({})
     m = min(len(fast_run.time), len(reference.time))
     fast_dev = float(
         max(np.abs(fast_run[f"theta_{j}_deg"][:m] - reference[f"theta_{j}_deg"][:m]).max() for j in JOINTS)
@@ -176,6 +178,7 @@ def compare(scenario: str = "fig6-passive", timestep: float = 1e-4, repeat: int 
         "mujoco_max_deviation_deg": deviation,
         "exufinger_t_stop_s": reference.t_stop,
         "exufinger_fast_cost_s_per_simulated_s": fast_cost,
+        "exufinger_fast_first_run_cost_s_per_simulated_s": fast_first,
         "exufinger_fast_max_deviation_deg": fast_dev,
         "exufinger_default_cost_s_per_simulated_s": default_cost,
         "ratio_fast_to_mujoco": fast_cost / peer_cost,

@@ -12,6 +12,7 @@ typed by hand.
 from __future__ import annotations
 
 import json
+import math
 import re
 import sys
 from pathlib import Path
@@ -251,7 +252,8 @@ def _peer_rows(peer: dict, targets: dict) -> list[tuple[str, str, str, str]]:
     rows.append(
         (
             "exufinger fast path (symbolic, moment-arm ropes, adaptive) / defaults, cost per simulated second",
-            f"{c['exufinger_fast_cost_s_per_simulated_s']:.4f} s ({c['exufinger_fast_max_deviation_deg']:.1e} deg) / "
+            f"{c['exufinger_fast_cost_s_per_simulated_s']:.4f} s ({c['exufinger_fast_max_deviation_deg']:.1e} deg; "
+            f"first run in a process {c.get('exufinger_fast_first_run_cost_s_per_simulated_s', math.nan):.4f} s) / "
             f"{c['exufinger_default_cost_s_per_simulated_s']:.3f} s",
             "",
             "",

@@ -13,7 +13,7 @@ import json
 import math
 import re
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import exufinger
 from exufinger.cosim.instance import FmuCore
@@ -26,8 +26,8 @@ FALLBACK = {"Real": math.nan, "Boolean": False, "String": ""}
 """Value returned by a getter that failed (after logging the error)."""
 AUTHOR = "exufinger developers"
 DESCRIPTION = (
-    "Index finger driven by FDS and FDP (Kamper, Hornby & Rymer 2002) as an Exudyn multibody "
-    "model; see docs/FMU.md of exufinger"
+    "Index finger driven by its tendons (FDS and FDP, and the extensor EDC of the physiological preset; "
+    "Kamper, Hornby & Rymer 2002) as an Exudyn multibody model; see docs/FMU.md of exufinger"
 )
 
 
@@ -160,6 +160,10 @@ class CoreCalls:
 
     ERROR: Any
     WARNING: Any
+    # provided by the pythonfmu(3) slave class this is mixed into
+    vars: dict[int, Any]
+    resources: str
+    log: Callable[..., None]
 
     def _log(self, message: Any, status: Any) -> None:
         self.log(str(message), status)
@@ -206,11 +210,13 @@ class CoreCalls:
         value references :meth:`_refusal` lets through, looked up once (the variables are fixed)."""
         cache = self.__dict__.setdefault("_exufinger_names", {})
         key = (kind, setting)
-        if key not in cache:
+        if key not in cache:  # (the slave's own variables, FMI 3's `time`, keep pythonfmu's getters)
             cache[key] = {
                 vr: var.name
                 for vr, var in self.vars.items()
-                if type(var).__name__ == kind and not (setting and var.setter is None)
+                if type(var).__name__ == kind
+                and not (setting and var.setter is None)
+                and var.name in self.core.variables
             }
         return cache[key]
 

@@ -16,5 +16,5 @@ if locals() is not globals():
 Fmi2Slave = slave_class(2, __file__)
 
 
-class ExufingerFingerFMI2(Fmi2Slave):
+class ExufingerFingerFMI2(Fmi2Slave):  # type: ignore[valid-type, misc]
     """The exufinger index finger (Kamper, Hornby & Rymer 2002); docs/FMU.md of exufinger."""

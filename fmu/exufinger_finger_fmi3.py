@@ -10,5 +10,5 @@ from exufinger_fmu_startup import slave_class
 Fmi3Slave = slave_class(3, __file__)
 
 
-class ExufingerFingerFMI3(Fmi3Slave):
+class ExufingerFingerFMI3(Fmi3Slave):  # type: ignore[valid-type, misc]
     """The exufinger index finger (Kamper, Hornby & Rymer 2002); docs/FMU.md of exufinger."""

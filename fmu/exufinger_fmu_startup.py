@@ -88,6 +88,7 @@ def host_record() -> dict[str, Any]:
     libpython = next(
         (os.path.join(libdir, n) for n in names if ".so" in n and os.path.isfile(os.path.join(libdir, n))), None
     )
+    version: str | None
     try:
         from exufinger import __version__ as version
     except ImportError:

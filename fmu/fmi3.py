@@ -7,6 +7,7 @@ exufinger (see ``exufinger_fmu_startup``) and names its subclass after the FMU. 
 """
 
 from functools import partial
+from types import SimpleNamespace
 
 from pythonfmu3 import (
     Boolean,
@@ -32,6 +33,18 @@ TYPES = {"Real": Float64, "Boolean": Boolean, "String": String}
 
 class FingerSlave(CoreCalls, Fmi3Slave):
     ERROR, WARNING = Fmi3Status.error, Fmi3Status.warning
+
+    def update_discrete_states(self) -> SimpleNamespace:
+        """fmi3UpdateDiscreteStates: the finger has no discrete states, so nothing needs an update and no event
+        is due (pythonfmu3 reads these attribute names; without this method the call was fatal)."""
+        return SimpleNamespace(
+            discreteStatesNeedUpdate=False,
+            terminateSimulation=False,
+            nominalContinuousStatesChanged=False,
+            valuesOfContinuousStatesChanged=False,
+            nextEventTimeDefined=False,
+            nextEventTime=0.0,
+        )
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

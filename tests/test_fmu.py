@@ -407,3 +407,15 @@ def test_one_call_for_many_variables_answers_as_one_call_each(fmus, fmi):
     assert mixed[0] == s.value("theta_PIP") and math.isnan(mixed[1]) and mixed[2] == s.value("tension_FDP")
     assert any("no variable has value reference 99999" in m for _, m in s.messages())
     s.close()
+
+
+def test_the_fmi3_time_variable_reads_the_time(fmus):
+    """FMI 3's `time` (value reference 0) is the slave's own variable, not the instance's: read with the other
+    Float64 variables it gives the time, and no error."""
+    s = Slave(fmus[3], log=True)
+    s.advance(10)
+    vrs = [0, s.vars["theta_PIP"].valueReference]
+    t, theta = s.fmu.getFloat64(vrs)
+    assert t == pytest.approx(10 * DT) and theta == s.value("theta_PIP")
+    assert not [m for status, m in s.messages() if status >= 3], s.messages()
+    s.close()

@@ -31,3 +31,14 @@ def test_ci_runs_it_in_a_fresh_virtual_environment():
     activate = next(i for i, line in enumerate(ci) if line.strip() == '. "$venv/bin/activate"')
     assert venv < activate < command
     assert any("mktemp -d" in line and "venv=" in line for line in ci[:venv])
+
+
+def test_the_readme_lists_every_example_script():
+    text = (ROOT / "README.md").read_text()
+    examples = text.split("## Examples", 1)[1].split("\n## ", 1)[0]
+    scripts = {
+        str(p.relative_to(ROOT))
+        for p in (ROOT / "examples").rglob("*.py")
+        if not p.name.startswith("exufinger_")  # the FMU slave scripts the closed-loop examples pack
+    }
+    assert scripts and all(f"python {s}" in examples for s in scripts), (sorted(scripts), examples)

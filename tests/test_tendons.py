@@ -181,3 +181,50 @@ def test_a_drive_csv_may_command_the_extensor(tmp_path):
     assert tables == {"drive.EDC": [[0.0, 0.0], [0.2, 1.0]]}
     p = ef.with_overrides(PHYSIOLOGICAL, {"drive.mode": "force", **tables})
     assert p.drive.table("EDC") == ((0.0, 0.0), (0.2, 1.0)) and p.drive.table("FDS") == ((0.0, 0.0),)
+
+
+def test_signal_units_is_a_mapping_of_the_templates_that_answers_any_tendon():
+    table = dict(ef.SIGNAL_UNITS)  # iteration and lookup agree
+    assert (
+        table["tension_<tendon>"] == "N" and table["theta_<joint>_deg"] == "deg" and len(table) == len(ef.SIGNAL_UNITS)
+    )
+    assert ef.SIGNAL_UNITS["tension_EDC"] == "N" and "fiber_velocity_FDX" in ef.SIGNAL_UNITS
+    assert "tension_" not in ef.SIGNAL_UNITS and "theta_TIP" not in ef.SIGNAL_UNITS
+
+
+@pytest.mark.parametrize("name", ["mode", "tables"])
+def test_the_drive_tables_own_keys_are_no_tendon_names(name):
+    data = to_dict(ef.default_params())
+    data["tendon"][name] = data["tendon"]["FDS"]
+    with pytest.raises(ParameterError, match=rf"tendon\.{name}: not a tendon name"):
+        from_dict(data)
+    data = to_dict(ef.default_params())
+    data["drive"]["tables"] = {"FDS": [[0.0, 1.0]]}  # not a way around the per-tendon keys: refused, not dropped
+    with pytest.raises(ParameterError, match=r"drive\.tables: no tendon tables"):
+        from_dict(data)
+
+
+def test_moment_arms_cover_every_tendon_with_or_without_literature(tmp_path):
+    from exufinger.cli.app import main
+    from exufinger.studies.moment_arms import table
+
+    data = table(_with_second_flexor())
+    assert set(data["moment_arm_mm"]) == {"FDS", "FDP", "FDX"}
+    assert data["check"]["FDX"]["DIP"]["status"] == "no literature" and data["check"]["FDX"]["DIP"]["inside"] is None
+    # the physiological preset's extensor, with its own literature sources, plotted and written
+    assert main(["moment-arms", "--preset", "physiological", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "moment_arms.png").read_bytes()[:4] == b"\x89PNG"
+    edc = table(PHYSIOLOGICAL)["check"]["EDC"]
+    assert all(edc[j]["status"] == "inside" for j in ef.JOINTS), edc
+
+
+def test_a_sweep_of_an_extensor_scenario_starts_from_its_preset(tmp_path, capsys):
+    from exufinger.cli.app import main
+
+    args = ["sweep", "flex-extend", "--grid", "tendon.EDC.moment_arm.MCP=0.006,0.008", "--workers", "1"]
+    assert main([*args, "--out", str(tmp_path), "--json"]) == 0
+    import json
+
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert [r["tendon.EDC.moment_arm.MCP"] for r in rows] == [0.006, 0.008] and not any(r["error"] for r in rows)
+    assert rows[1]["change_MCP_deg"] < rows[0]["change_MCP_deg"]  # a larger extensor arm extends the MCP more

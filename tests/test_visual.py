@@ -223,8 +223,12 @@ def test_cli_animate_and_render(tmp_path, capsys):
     assert Image.open(gif).n_frames >= 2
     assert main(["render", "fig5-no-passive", "--time", "0.1", "--out", str(png), "--size", "200x150"]) == 0
     assert Image.open(png).size == (200, 150)
-    out = capsys.readouterr().out
+    captured = capsys.readouterr()
+    out = captured.out
     assert f"wrote {gif}" in out and f"wrote {png}" in out and "t = 0.1000 s" in out
+    assert main(["animate", "fig5-no-passive", "--out", str(gif), "--fps", "4", "--dpi", "30", "--progress"]) == 0
+    err = capsys.readouterr().err  # what it is doing while it works, for a person watching
+    assert "animate: simulating fig5-no-passive ..." in err and "animate: drawing" in err, err
 
 
 @pytest.mark.parametrize(

@@ -28,6 +28,8 @@ SIDES = ("palmar", "dorsal")
 """The side of the finger a tendon runs on: 'palmar' (a flexor: pulling it flexes the joints it crosses) or
 'dorsal' (an extensor: pulling it extends them)."""
 TENDON_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
+RESERVED_NAMES = ("mode", "tables")
+"""Names no tendon may have: the drive table's own keys (``drive.mode``)."""
 """A tendon's name: a letter, then letters, digits or underscores (it becomes part of signal and FMU variable
 names, e.g. ``tension_FDS``)."""
 
@@ -273,7 +275,7 @@ def drive_tables_from_csv(path: str | Path) -> dict[str, list[list[float]]]:
     if twice:
         raise ParameterError([f"{where}: column(s) {', '.join(twice)} given twice"])
     names = [c for c in header if c != "time"]
-    bad = [c for c in names if not TENDON_NAME.fullmatch(c)]
+    bad = [c for c in names if not TENDON_NAME.fullmatch(c) or c in RESERVED_NAMES]
     if "time" not in header or not names or bad:
         problem = f"column(s) {', '.join(map(repr, bad))} are no tendon names" if bad else "missing columns"
         raise ParameterError([f"{where}: {problem} ({expected})"])
@@ -512,7 +514,7 @@ def _build(cls: type, data: Any, path: str) -> Any:
     rest = next((f.name for f in known.values() if f.metadata.get("rest")), None)
     if rest is not None:  # a table whose other keys are one field (drive.<tendon>)
         data = {k: v for k, v in data.items() if k in known and k != rest} | {
-            rest: {k: v for k, v in data.items() if k not in known}
+            rest: {k: v for k, v in data.items() if k not in known or k == rest}  # ('tables' too: no tendon)
         }
     unknown = sorted(set(data) - set(known), key=str)
     if unknown:
@@ -566,10 +568,14 @@ def _build_named(cls: type, data: Any, path: str) -> dict[str, Any]:
     """A table of named ``cls`` tables (``[tendon.FDS]``, ``[tendon.FDP]``, ...), in the file's order."""
     if not isinstance(data, Mapping):
         raise ParameterError([f"{path}: expected a table of named {cls.__name__} tables, got {brief_repr(data)}"])
-    bad = [k for k in data if not isinstance(k, str) or not TENDON_NAME.fullmatch(k)]
+    bad = [k for k in data if not isinstance(k, str) or not TENDON_NAME.fullmatch(k) or k in RESERVED_NAMES]
     if bad:
         raise ParameterError(
-            [f"{path}.{k}: not a tendon name (a letter, then up to 31 letters, digits or _)" for k in bad]
+            [
+                f"{path}.{k}: not a tendon name (a letter, then up to 31 letters, digits or _; not "
+                f"{' or '.join(RESERVED_NAMES)}, which the drive table uses)"
+                for k in bad
+            ]
         )
     return {k: _build(cls, v, f"{path}.{k}") for k, v in data.items()}
 
@@ -623,11 +629,11 @@ def _check_number(path: str, v: Any, meta: Mapping[str, Any]) -> list[str]:
     left = "(" if meta.get("lo_open") else "["
     allowed = f"allowed {left}{lo:g}, {hi:g}] {unit}".rstrip()
     if not _is_real(v):
-        return [f"{path} = {v!r}: not a number ({allowed})"]
+        return [f"{path} = {brief_repr(v)}: not a number ({allowed})"]
     if not _finite(v):
-        return [f"{path} = {v!r}: not finite ({allowed})"]
+        return [f"{path} = {brief_repr(v)}: not finite ({allowed})"]
     if v < lo or v > hi or (meta.get("lo_open") and v == lo):
-        return [f"{path} = {v!r}: out of range ({allowed})"]
+        return [f"{path} = {brief_repr(v)}: out of range ({allowed})"]
     return []
 
 
@@ -640,7 +646,7 @@ def _validate_fields(obj: Any, path: str) -> list[str]:
         declared = _resolve_type(type(obj), f)
         entries = _named_tables(declared)
         if isinstance(declared, type) and dataclasses.is_dataclass(declared) and not isinstance(v, declared):
-            problems.append(f"{p} = {v!r}: expected a table of {declared.__name__} parameters")
+            problems.append(f"{p} = {brief_repr(v)}: expected a table of {declared.__name__} parameters")
         elif entries is not None:
             if not isinstance(v, Mapping) or not all(isinstance(e, entries) for e in v.values()):
                 problems.append(f"{p} = {brief_repr(v)}: expected a table of named {entries.__name__} tables")
@@ -651,21 +657,21 @@ def _validate_fields(obj: Any, path: str) -> list[str]:
             problems += _validate_fields(v, p)
         elif "choices" in meta:
             if v not in meta["choices"]:
-                problems.append(f"{p} = {v!r}: not one of {', '.join(meta['choices'])}")
+                problems.append(f"{p} = {brief_repr(v)}: not one of {', '.join(meta['choices'])}")
         elif "range" in meta and not str(f.type).startswith("Mapping"):  # per-joint mappings: see validate()
             problems += _check_number(p, v, meta)
         elif "length" in meta:
             if not isinstance(v, (tuple, list)) or len(v) != meta["length"]:
-                problems.append(f"{p} = {v!r}: expected a list of {meta['length']} numbers")
+                problems.append(f"{p} = {brief_repr(v)}: expected a list of {meta['length']} numbers")
             else:
                 for i, c in enumerate(v):
                     if not _is_real(c) or not _finite(c):
-                        problems.append(f"{p}[{i}] = {c!r}: not a finite number")
+                        problems.append(f"{p}[{i}] = {brief_repr(c)}: not a finite number")
         elif f.type in ("bool",) or isinstance(f.default, bool):
             if not isinstance(v, bool):
-                problems.append(f"{p} = {v!r}: expected true or false")
+                problems.append(f"{p} = {brief_repr(v)}: expected true or false")
         elif f.type == "str" and not isinstance(v, str):
-            problems.append(f"{p} = {v!r}: expected a string")
+            problems.append(f"{p} = {brief_repr(v)}: expected a string")
     return problems
 
 
@@ -739,8 +745,14 @@ def _drive_problems(params: Params) -> list[str]:
 
 
 def brief_repr(value: Any, limit: int = 80) -> str:
-    """``value`` as it appears in a message: tuples as lists, texts longer than ``limit`` cut."""
-    text = repr([list(v) if isinstance(v, tuple) else v for v in value] if isinstance(value, tuple) else value)
+    """``value`` as it appears in a message: tuples as lists, texts longer than ``limit`` cut, an integer too
+    long to print by its number of digits."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value).bit_length() > 3 * limit:
+        return f"an integer of {len(format(abs(value), 'x')) * 1.2041:.0f} digits"  # (hex has no size limit)
+    try:
+        text = repr([list(v) if isinstance(v, tuple) else v for v in value] if isinstance(value, tuple) else value)
+    except ValueError:  # e.g. an integer nested in a list, beyond Python's 4300-digit string limit
+        return f"a {type(value).__name__} too long to print"
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 

@@ -67,6 +67,12 @@ CASES = {
         check(s.step(1e-3 + 1e-12, 1e-3) == OK, "and the one after")
         s.t = 2e-3 + 1e-12
         """,
+    "update discrete states": """
+        if v3:  # (FMI 3 only) the finger has no discrete states: nothing to update, no event due
+            result = s.fmu.updateDiscreteStates()
+            check(not any(result[:5]), result)
+            check(not errors(), errors())
+        """,
     "doStep before initialization and after terminate": """
         s.reset()
         s.close()
@@ -123,3 +129,24 @@ def test_an_instance_made_and_freed_on_another_thread_leaves_a_clean_exit(fmus, 
     for k in range(3):
         proc = run([sys.executable, "-c", script])
         assert proc.returncode == 0 and "clean end" in proc.stdout, (k, proc.stdout[-2000:] + proc.stderr[-2000:])
+
+
+UNIMPLEMENTED = """
+import sys
+sys.path.insert(0, {tests!r})
+from fmi_slave import Slave
+s = Slave({fmu!r})
+print("calling", flush=True)
+s.fmu.getFloat32([1])
+print("returned", flush=True)
+"""
+
+
+def test_the_boundary_an_fmi3_function_pythonfmu3_does_not_implement_ends_the_host(fmus):
+    """The documented boundary (docs/FMU.md, Errors): pythonfmu3 throws a C++ exception out of the FMI 3
+    functions it does not implement (here fmi3GetFloat32; the FMU has no Float32 variable), which aborts the
+    host. If pythonfmu3 starts answering them, this test fails and the docs must change."""
+    script = UNIMPLEMENTED.format(tests=str(Path(__file__).parents[1]), fmu=str(fmus[3]))
+    proc = run([sys.executable, "-c", script])
+    assert "calling" in proc.stdout and "returned" not in proc.stdout, proc.stdout + proc.stderr
+    assert proc.returncode == -6 and "fmi3GetFloat32 not implemented" in proc.stderr, (proc.returncode, proc.stderr)

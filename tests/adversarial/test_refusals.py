@@ -78,6 +78,13 @@ def test_a_bad_command_line_is_refused_in_one_line(args, fragment, tmp_path):
         ({"overrides": {5: 1}}, "overrides key 5: expected a dotted parameter name"),
         ({"params": [1, 2]}, "params = [1, 2]: expected exufinger.Params"),
         ({"params": {"segment": {}}}, "geometry: missing"),
+        ({"overrides": {"tendon.FDS.speed": 10**5000}}, "tendon.FDS.speed = an integer of 5001 digits: not finite"),
+        ({"overrides": {"simulation.stop_joint": 10**5000}}, "simulation.stop_joint = an integer of 5001 digits"),
+        ({"overrides": {"initial.MCP_deg": [10**5000]}}, "initial.MCP_deg = a tuple too long to print: not a number"),
+        (
+            {"overrides": {"tendon.FDS.speed": 0.03}, "tendon__FDS__speed": 0.04},
+            "tendon.FDS.speed: given both in overrides and as a keyword argument",
+        ),
     ],
 )
 def test_bad_api_arguments_raise_a_parameter_error(kwargs, fragment):
@@ -141,3 +148,13 @@ def test_a_device_or_fifo_is_refused_at_once(tmp_path, special):
     for args in (["params", "--params", special], ["fmu", "host", special], ["fmu", "check", special]):
         code, _, err = cli(*args)
         assert code == 2 and ("not a regular file" in err or "no such file" in err), (args, err)
+
+
+def test_fmu_commands_name_a_file_or_folder_of_the_wrong_kind(tmp_path):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("mine\n")
+    code, _, err = cli("fmu", "build", "--out", notes)
+    assert code == 2 and "an existing file that is no .fmu" in err and len(err.strip().splitlines()) == 1, err
+    assert notes.read_text() == "mine\n"  # untouched
+    code, _, err = cli("fmu", "check", tmp_path)
+    assert code == 2 and "a folder, not an FMU file" in err and len(err.strip().splitlines()) == 1, err

@@ -178,6 +178,18 @@ def copy_folder(src: Path, dst: Path) -> Path:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("delay", [0.2, 0.5, 0.7, 0.8, 0.9, 1.0, 1.1])
 def test_an_interrupted_sweep_leaves_the_earlier_set_and_no_temporary_file(tmp_path, earlier_sweep, sig, delay):
+    _interrupted_sweep(tmp_path, earlier_sweep, sig, delay)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGHUP, signal.SIGQUIT], ids=["SIGHUP", "SIGQUIT"])
+@pytest.mark.parametrize("delay", [0.5, 0.9])
+def test_a_hang_up_or_quit_ends_a_sweep_like_sigterm(tmp_path, earlier_sweep, sig, delay):
+    """The terminal closing (SIGHUP) or a quit (SIGQUIT) ends the command as SIGTERM does: one line, exit
+    128 + the signal's number, the earlier set kept whole, no temporary file."""
+    _interrupted_sweep(tmp_path, earlier_sweep, sig, delay)
+
+
+def _interrupted_sweep(tmp_path, earlier_sweep, sig, delay):
     target = copy_folder(earlier_sweep, tmp_path / "s")
     before = {p.name: p.read_bytes() for p in target.iterdir()}
     proc = start([*SWEEP, "--out", "s"], tmp_path)
@@ -191,7 +203,7 @@ def test_an_interrupted_sweep_leaves_the_earlier_set_and_no_temporary_file(tmp_p
     if code == 0:
         assert first == json.dumps([0.03, 0.034])  # completed: the new set
     else:  # interrupted: the old set, or (a signal during the swap is delivered after it) the new one
-        assert code == (130 if sig == signal.SIGINT else 143), (code, err)
+        assert code == (130 if sig == signal.SIGINT else 128 + sig), (code, err)
         assert err.strip().splitlines()[-1] in ("exufinger: interrupted", "exufinger: terminated"), err
         assert after == before or first == json.dumps([0.03, 0.034])
     assert "Traceback" not in err, err

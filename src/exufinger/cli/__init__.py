@@ -2,8 +2,8 @@
 
 :mod:`.app` builds the parser and maps errors onto exit codes; :mod:`.common` holds what every
 subcommand shares; :mod:`.studies`, :mod:`.fmu` and :mod:`.pictures` add their subcommands. :func:`main`
-installs the interrupt handlers first, so that SIGINT or SIGTERM even while the modules load ends in one
-line (exit 130 or 143), never a traceback.
+installs the interrupt handlers first, so that SIGINT, SIGTERM, SIGHUP or SIGQUIT even while the modules load
+ends in one line (exit 130, or 128 + the signal's number: 143, 129, 131), never a traceback.
 """
 
 from __future__ import annotations
@@ -16,12 +16,15 @@ EXIT_TERMINATED = 143
 
 
 def report_interrupt(exc: BaseException) -> int:
-    """The one line and the exit status of an interrupt: 130 for SIGINT (KeyboardInterrupt), 143 for SIGTERM."""
+    """The one line and the exit status of an interrupt: 130 for SIGINT (KeyboardInterrupt), 128 + the signal's
+    number for the others (143 for SIGTERM)."""
     from exufinger.simulation.interrupts import Terminated
 
-    terminated = isinstance(exc, Terminated)
-    print(f"exufinger: {'terminated' if terminated else 'interrupted'}", file=sys.stderr)
-    return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+    if isinstance(exc, Terminated):
+        print("exufinger: terminated", file=sys.stderr)
+        return 128 + exc.signum
+    print("exufinger: interrupted", file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -31,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from exufinger.simulation import interrupts
 
-    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, *interrupts.TERMINATING)}
     interrupts.install()
     for stream in (sys.stdout, sys.stderr):  # arguments with undecodable bytes are echoed, not a crash
         reconfigure = getattr(stream, "reconfigure", None)
@@ -52,14 +55,17 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def console() -> int:
-    """The ``exufinger`` program: :func:`main`, then SIGINT and SIGTERM ignored while the interpreter exits
+    """The ``exufinger`` program: :func:`main`, then the interrupt signals ignored while the interpreter exits
     (the work is done; a signal then would only turn the exit status into a kill)."""
     import signal
 
+    from exufinger.simulation.interrupts import TERMINATING, end_children
+
     code = main()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    if code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+    for signum in (signal.SIGINT, *TERMINATING):
+        signal.signal(signum, signal.SIG_IGN)
+    if code == EXIT_INTERRUPTED or code in (128 + s for s in TERMINATING):
+        end_children()  # a worker the pool started as the old ones died, and that never got going
         # everything is cleaned up; end now: an interrupt that passed through Python code run by an
         # extension (pybind11's exec) makes the interpreter re-raise SIGINT at exit despite the handling
         sys.stdout.flush()

@@ -59,17 +59,18 @@ def common_parent() -> argparse.ArgumentParser:
         "--drive-csv",
         metavar="FILE",
         default=None,
-        help="the drive tables drive.FDS and drive.FDP from a CSV file with the header time,FDS,FDP (time in "
-        "s; values in N for drive.mode=force, 0..1 for excitation, mA for stimulation; linear between rows, "
-        "held outside); see docs/MUSCLE.md",
+        help="drive tables drive.TENDON from a CSV file with the header time,TENDON,... (e.g. time,FDS,FDP; time "
+        "in s; values in N for drive.mode=force, 0..1 for excitation, mA for stimulation; linear between rows, "
+        "held outside; tendons without a column keep their tables); see docs/MUSCLE.md",
     )
     p.add_argument(
         "--preset",
         choices=list(PRESETS),
         default=None,
         help="start from this packaged parameter preset (default paper): 'paper' reproduces the publication; "
-        "'physiological' reads the passive torques at each joint's own angle and takes the moment arms of "
-        "Ketchum et al. 1978 (every choice cited in src/exufinger/data/physiological.toml)",
+        "'physiological' reads the passive torques at each joint's own angle, takes the moment arms of "
+        "Ketchum et al. 1978 and adds the extensor EDC (every choice cited in "
+        "src/exufinger/data/physiological.toml)",
     )
     return p
 

@@ -16,14 +16,19 @@ EXIT_PROBLEMS = 1
 
 
 def cmd_build(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    if out.exists() and not out.is_dir() and out.suffix.lower() != ".fmu":
+        raise CliError(f"--out {out}: an existing file that is no .fmu; give a folder or a FILE.fmu to write")
     params = resolved_params(args, defaults=variables.fmu_default_params)
-    path = tools.build_fmu(Path(args.out), fmi=args.fmi, params=params)
+    path = tools.build_fmu(out, fmi=args.fmi, params=params)
     print(f"wrote {path} (FMI {args.fmi}.0 co-simulation)")
     return 0
 
 
 def cmd_check(args: argparse.Namespace) -> int:
     path = Path(args.path)
+    if path.is_dir():
+        raise CliError(f"{path}: a folder, not an FMU file (give the .fmu file)")
     if not path.is_file():
         raise CliError(f"{path}: no such file")
     if not zipfile.is_zipfile(path):

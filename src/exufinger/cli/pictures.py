@@ -149,8 +149,9 @@ def add_commands(subparsers: Any, common: argparse.ArgumentParser) -> None:
         "render",
         parents=[common],
         help="image of a scenario from Exudyn's own renderer (headless)",
-        description="Simulate a scenario and render the Exudyn model (bones, joints, tendon ropes) at one time "
-        "with Exudyn's software raytracer, which needs no display. --interactive opens Exudyn's "
+        description="Simulate a scenario and render the Exudyn model (bones, joints, the palmar tendons' ropes) at "
+        "one time with Exudyn's software raytracer, which needs no display. An extensor (a dorsal moment-arm rope) "
+        "has no geometry Exudyn draws: `exufinger animate` draws every tendon. --interactive opens Exudyn's "
         "interactive renderer instead, where a display exists.",
     )
     p.add_argument("scenario", help="scenario name (see `exufinger list`)")

@@ -26,6 +26,7 @@ from exufinger.cli.common import (
     resolved_params,
 )
 from exufinger.params import DEFAULTS_RESOURCE, JOINTS
+from exufinger.simulation import scenarios
 from exufinger.simulation.files import ResultFolder, writable_target, write_atomic
 from exufinger.studies import calibrate, moment_arms, reproduce, sweep
 
@@ -174,7 +175,8 @@ def sweep_summary_lines(res: sweep.SweepResult) -> list[str]:
     for j in JOINTS:
         v = np.array([r[f"change_{j}_deg"] for r in ok])
         if v.size:
-            lines.append(f"  net change {j}: mean {v.mean():7.2f} deg, min {v.min():7.2f}, max {v.max():7.2f}")
+            mean, low, high = (round(float(x), 2) + 0.0 for x in (v.mean(), v.min(), v.max()))  # (no -0.00)
+            lines.append(f"  net change {j}: mean {mean:7.2f} deg, min {low:7.2f}, max {high:7.2f}")
     return lines
 
 
@@ -199,8 +201,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     check_writable(Path(args.out))
     ResultFolder(args.out, sweep.OUTPUT_PATTERNS, "sweep").check()  # before any run, not after
     show = args.progress or sys.stderr.isatty()
+    base = base_params(args, fallback=scenarios.get(args.scenario).preset)
     res = sweep.sweep(
-        design, args.scenario, base_params(args), overrides_of(args), workers=args.workers, mpi=args.mpi, progress=show
+        design, args.scenario, base, overrides_of(args), workers=args.workers, mpi=args.mpi, progress=show
     )
     paths = res.write(args.out)
     if args.json:
@@ -295,9 +298,9 @@ def cmd_moment_arms(args: argparse.Namespace) -> int:
     for tendon, joints in data["check"].items():
         for joint, c in joints.items():
             lit = "; ".join(f"{v['source']} {_mm(v)}" for v in c["literature"])
+            span = "no literature" if c["bounds_mm"] is None else f"{c['bounds_mm'][0]:.1f} - {c['bounds_mm'][1]:.1f}"
             print(
-                f"  {tendon} {joint}: {c['min_mm']:6.2f} - {c['max_mm']:6.2f}   bounds {c['bounds_mm'][0]:.1f}"
-                f" - {c['bounds_mm'][1]:.1f}  {c['status']}   ({lit})"
+                f"  {tendon} {joint}: {c['min_mm']:6.2f} - {c['max_mm']:6.2f}   bounds {span}  {c['status']}   ({lit})"
             )
     if args.out:
         print(f"  wrote {data['files']['plot']} and {data['files']['json']}")
@@ -312,9 +315,10 @@ def add_moment_arms(sub: Any, common: argparse.ArgumentParser) -> None:
         help="tendon moment arms of the model against the literature",
         description="Compute each tendon's moment arm -dL/dtheta [mm] at each joint it crosses over "
         f"{lo:g}-{hi:g} deg of flexion (the other joints at the initial posture) from the "
-        "Exudyn path length, and compare with anatomical values (Ketchum et al. 1978, An "
-        "et al. 1979, MuJoCo MyoHand): inside, ON BOUND (within 0.01 mm of a bound) or "
-        "OUTSIDE.",
+        "Exudyn path length (an extensor's as the magnitude it extends with), and compare with the literature "
+        "values of data/targets.toml (Ketchum et al. 1978, An et al. 1979, MuJoCo MyoHand; for EDC Holzbaur et "
+        "al. 2005 and MyoHand): inside, ON BOUND (within 0.01 mm of a bound), OUTSIDE, or 'no literature' for a "
+        "tendon the table lacks.",
     )
     p.add_argument("scenario", nargs="?", help="apply this scenario's overrides first (default: packaged defaults)")
     p.add_argument("--json", action="store_true", help="print the table as JSON (arms in mm, angles in deg)")

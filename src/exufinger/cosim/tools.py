@@ -233,6 +233,8 @@ def check_fmu(path: str | Path) -> list[str]:
     from fmpy.validation import validate_fmu
 
     path = Path(path)
+    if path.is_dir():
+        return [f"{path}: a folder, not an FMU file (give the .fmu file)"]
     if not path.is_file():
         return [f"{path}: no such file"]
     if not zipfile.is_zipfile(path):

@@ -142,7 +142,8 @@ PARAMETERS: dict[str, tuple[str, str]] = {
             "tunable",
             f"length drive: constant {t} shortening speed added to the input "
             f"(s = shortening_{t} + integral of the speed); set 0 when the input "
-            f"carries the whole shortening (0 without such a tendon)",
+            f"carries the whole shortening (0 without such a tendon; no effect for a free tendon, "
+            f"tendon.{t}.length_drive)",
         )
         for t in FMU_TENDONS
     },

@@ -335,9 +335,11 @@ class FingerModel:
         )
 
 
+@functools.lru_cache(maxsize=64)
 def _bone_graphics(x0: float, x1: float, radius: float, joint: bool) -> list:
     """Exudyn graphics of a bone along local x from ``x0`` to ``x1`` [m], with a joint disc at ``x0``.
-    Static graphics data: drawn only by a renderer, no cost per step."""
+    Static graphics data: drawn only by a renderer, no cost per step. Made once per geometry (meshing the
+    cylinders costs more than the rest of a build) and read only: Exudyn copies it into each body."""
     gfx = [graphics.Cylinder(pAxis=[x0, 0.0, 0.0], vAxis=[x1 - x0, 0.0, 0.0], radius=radius, color=BONE_RGBA)]
     if joint:
         gfx.append(

@@ -305,6 +305,10 @@ def beyond_range(params: Params, angles, joint: str | None = None) -> str:
     return f"{joint} hyperextension beyond the guide margin"
 
 
+_INTERVALS: dict[Any, dict[int, tuple[float, float]] | None] = {}
+"""The joint-angle intervals of :class:`RoutingMonitor` by routing (paths, segment lengths, initial posture)."""
+
+
 class RoutingMonitor:
     """Watches successive postures of a run for the fault of the tendon routing: a sheave wrap leaving
     :data:`WRAP_RANGE`, or jumping between two checks (the rope skipping around a sheave).
@@ -331,6 +335,18 @@ class RoutingMonitor:
         check is a full check."""
 
     def _intervals(self) -> dict[int, tuple[float, float]] | None:
+        # the intervals depend on the paths, the segment lengths and the initial posture only: computed
+        # once per such routing (a sweep or a reproduction builds many models of one routing)
+        lengths = tuple(self.params.segment.phalanx(s).length for s in SEGMENTS[1:])
+        key = (tuple((t, tuple(self.paths[t])) for t in self.tendons), lengths, self.params.initial.angles_deg())
+        if key not in _INTERVALS:
+            if len(_INTERVALS) >= 256:
+                _INTERVALS.clear()
+            _INTERVALS[key] = self._scan_intervals()
+        cached = _INTERVALS[key]
+        return None if cached is None else dict(cached)
+
+    def _scan_intervals(self) -> dict[int, tuple[float, float]] | None:
         angles0 = [math.radians(a) for a in self.params.initial.angles_deg()]
         out: dict[int, tuple[float, float]] = {}
         for tendon in self.tendons:

@@ -252,10 +252,10 @@ def _replace_files(new: Path, target: Path, patterns: tuple[str, ...]) -> None:
 
 
 class _interrupts_held:
-    """SIGINT and SIGTERM wait until the swap is done: blocked for this thread where the system can
-    (delivered right after), and in any case deferred for the command line's handlers."""
+    """SIGINT, SIGTERM, SIGHUP and SIGQUIT wait until the swap is done: blocked for this thread where the
+    system can (delivered right after), and in any case deferred for the command line's handlers."""
 
-    SIGNALS = {signal.SIGINT, signal.SIGTERM}
+    SIGNALS = {signal.SIGINT, *(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGQUIT") if hasattr(signal, n))}
 
     def __enter__(self) -> None:
         from exufinger.simulation import interrupts

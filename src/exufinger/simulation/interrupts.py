@@ -1,7 +1,8 @@
-"""SIGINT and SIGTERM as exceptions at points where they do no harm, and worker processes that end with
-their parent. The command line installs the handlers (:func:`install`); the library works without them.
+"""SIGINT, SIGTERM, SIGHUP and SIGQUIT as exceptions at points where they do no harm, and worker processes that
+end with their parent. The command line installs the handlers (:func:`install`); the library works without them.
 
-- In the command's own process SIGINT raises KeyboardInterrupt and SIGTERM raises :class:`Terminated`, so
+- In the command's own process SIGINT raises KeyboardInterrupt and SIGTERM, SIGHUP (the terminal closed) and
+  SIGQUIT raise :class:`Terminated` (:data:`TERMINATING`), so
   that every ``finally`` and ``with`` runs: temporary files are removed, worker pools are terminated, a
   result folder is left as it was.
 - While Exudyn's solver runs (:func:`deferred`), the exception waits until the solver returns: raised inside
@@ -10,8 +11,9 @@ their parent. The command line installs the handlers (:func:`install`); the libr
 - Only the first interrupt counts: later signals neither interrupt the cleanup nor the deferral, and a
   cleanup that has not ended after :data:`GRACE_S` is ended with the same exit status.
 - Worker processes (forked from the command) ignore SIGINT, which the terminal sends to the whole process
-  group, and die silently on SIGTERM; the parent ends them. :func:`worker_init` also asks Linux to send them
-  SIGTERM when the parent dies, so that no worker outlives a killed command holding its caller's pipes.
+  group, and die silently on the :data:`TERMINATING` signals; the parent ends them. :func:`worker_init`
+  also asks Linux to send them SIGTERM when the parent dies, so that no worker outlives a killed command
+  holding its caller's pipes.
 """
 
 from __future__ import annotations
@@ -30,8 +32,19 @@ if TYPE_CHECKING:
 # also inside an FMU, whose embedded interpreter should not import threading at start-up
 
 
+TERMINATING: tuple[int, ...] = tuple(
+    getattr(signal, name) for name in ("SIGTERM", "SIGHUP", "SIGQUIT") if hasattr(signal, name)
+)
+"""The signals that end a command as SIGTERM does (exit status 128 + the signal's number)."""
+
+
 class Terminated(BaseException):
-    """SIGTERM arrived (a BaseException, like KeyboardInterrupt: ``except Exception`` does not swallow it)."""
+    """SIGTERM (or another of :data:`TERMINATING`, ``signum``) arrived (a BaseException, like KeyboardInterrupt:
+    ``except Exception`` does not swallow it)."""
+
+    def __init__(self, message: str = "terminated (SIGTERM)", signum: int = signal.SIGTERM):
+        super().__init__(message)
+        self.signum = signum
 
 
 _main_pid: int | None = None
@@ -48,8 +61,24 @@ _first: int | None = None
 """The signal of the first interrupt, once there was one."""
 
 
+def end_children() -> None:
+    """Kill (SIGKILL) every process this one started with multiprocessing that is still alive: pool workers,
+    including any the pool started after the old ones died and which never reached their initializer (a
+    fork can hang in a lock another thread held). Called when an interrupted command ends, so that no
+    worker outlives it holding its caller's pipes."""
+    if "multiprocessing" not in sys.modules:
+        return
+    import multiprocessing
+
+    with contextlib.suppress(Exception):
+        for child in multiprocessing.active_children():
+            with contextlib.suppress(Exception):
+                child.kill()
+
+
 def _force_exit(signum: int) -> None:
-    word, code = ("interrupted", 130) if signum == signal.SIGINT else ("terminated", 143)
+    word, code = ("interrupted", 130) if signum == signal.SIGINT else ("terminated", 128 + signum)
+    end_children()
     with contextlib.suppress(Exception):
         sys.stderr.write(f"exufinger: {word} (cleanup did not end within {GRACE_S:g} s)\n")
         sys.stderr.flush()
@@ -68,13 +97,15 @@ def _arm_watchdog(signum: int) -> None:
 
 
 def received() -> int | None:
-    """The signal that interrupted this command (SIGINT or SIGTERM), or None."""
+    """The signal that interrupted this command (SIGINT or one of :data:`TERMINATING`), or None."""
     return _pending if _pending is not None else _first
 
 
 def _exception(signum: int) -> BaseException:
-    """What an interrupt raises: KeyboardInterrupt for SIGINT, :class:`Terminated` for SIGTERM."""
-    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated("terminated (SIGTERM)")
+    """What an interrupt raises: KeyboardInterrupt for SIGINT, :class:`Terminated` for the others."""
+    if signum == signal.SIGINT:
+        return KeyboardInterrupt()
+    return Terminated(f"terminated ({signal.Signals(signum).name})", signum)
 
 
 def raise_if_interrupted() -> None:
@@ -93,14 +124,14 @@ def _raise_for(signum: int) -> None:
 def _handler(signum: int, frame: FrameType | None) -> None:
     global _pending
     if os.getpid() != _main_pid:  # a worker forked from the command: its parent ends it
-        if signum == signal.SIGTERM:
-            signal.signal(signal.SIGTERM, signal.SIG_DFL)
-            os.kill(os.getpid(), signal.SIGTERM)
+        if signum in TERMINATING:
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
         return
     if _watchdog is not None:  # already interrupted: the cleanup runs, and the watchdog ends it if it hangs
         return
-    if _deferred:  # recorded (SIGTERM first); the watchdog ends a deferral that never returns
-        _pending = signal.SIGTERM if signal.SIGTERM in (signum, _pending) else signum
+    if _deferred:  # recorded (a terminating signal first); the watchdog ends a deferral that never returns
+        _pending = signum if signum in TERMINATING or _pending is None else _pending
         _arm_watchdog(_pending)
         return
     if _in_finalizer(frame):
@@ -122,11 +153,12 @@ def _in_finalizer(frame: FrameType | None, depth: int = 8) -> bool:
 
 
 def install() -> None:
-    """Handle SIGINT and SIGTERM as described in the module docstring, in this process and its forks."""
+    """Handle SIGINT and the :data:`TERMINATING` signals as described in the module docstring, in this process
+    and its forks."""
     global _main_pid
     _main_pid = os.getpid()
-    signal.signal(signal.SIGINT, _handler)
-    signal.signal(signal.SIGTERM, _handler)
+    for signum in (signal.SIGINT, *TERMINATING):
+        signal.signal(signum, _handler)
 
 
 @contextlib.contextmanager
@@ -147,12 +179,14 @@ PR_SET_PDEATHSIG = 1
 
 
 def worker_init() -> None:
-    """In a worker process: ignore SIGINT, die on SIGTERM, and get SIGTERM when the parent dies (Linux)."""
+    """In a worker process: ignore SIGINT, die on the :data:`TERMINATING` signals, and get SIGTERM when the
+    parent dies (Linux)."""
     import ctypes
     import multiprocessing
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    for signum in TERMINATING:
+        signal.signal(signum, signal.SIG_DFL)
     parent = multiprocessing.parent_process()
     if sys.platform.startswith("linux"):
         with contextlib.suppress(AttributeError, OSError, TypeError):

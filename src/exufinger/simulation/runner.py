@@ -381,7 +381,7 @@ def simulate(
     """Run a registered scenario and return its :class:`Result`.
 
     ``params``: the starting parameters, or ``preset``: the name of a packaged preset
-    (:data:`exufinger.params.PRESETS`; default 'paper'), not both. ``overrides`` are dotted keys
+    (:data:`exufinger.params.PRESETS`; default: the scenario's), not both. ``overrides`` are dotted keys
     (``{"tendon.FDS.speed": 0.03}``); keyword arguments use ``__`` for the dots (``tendon__FDS__speed=0.03``).
     """
     if preset is not None:
@@ -389,6 +389,10 @@ def simulate(
             raise ParameterError([f"preset = {preset!r} and params: give one of them"])
         params = default_params(preset)
     merged = dict(checked_overrides(overrides))
-    merged.update(_kwargs_to_overrides(kw))
+    keywords = _kwargs_to_overrides(kw)
+    twice = sorted(set(merged) & set(keywords))
+    if twice:
+        raise ParameterError([f"{k}: given both in overrides and as a keyword argument; give it once" for k in twice])
+    merged.update(keywords)
     resolved = scenario_params(scenario, params, merged)
     return run_params(resolved, scenario)

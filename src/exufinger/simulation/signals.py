@@ -87,18 +87,26 @@ def signal_template(name: str) -> Signal | None:
     return next((s for p, s in _PATTERNS if p.fullmatch(name)), None)
 
 
+def template_name(s: Signal) -> str:
+    """A template's name as the docs write it: ``tension_<tendon>``, ``theta_<joint>``."""
+    return s.name.replace("{j}", "<joint>").replace("{t}", "<tendon>")
+
+
 class _SignalUnits(Mapping[str, str]):
-    """Signal name -> unit, for every signal of any tendon (``SIGNAL_UNITS["tension_EDC"]`` is 'N'); it
-    lists the templates (``tension_<tendon>``)."""
+    """Signal name -> unit, for every signal of any tendon (``SIGNAL_UNITS["tension_EDC"]`` is 'N'). It
+    lists the templates (``tension_<tendon>``), which it also answers: ``dict(SIGNAL_UNITS)`` is the table of
+    templates and units."""
 
     def __getitem__(self, name: str) -> str:
         s = signal_template(name) if isinstance(name, str) else None
+        if s is None:
+            s = next((t for t in TEMPLATES if template_name(t) == name), None)
         if s is None:
             raise KeyError(name)
         return s.unit
 
     def __iter__(self) -> Iterator[str]:
-        return (s.name.replace("{j}", "<joint>").replace("{t}", "<tendon>") for s in TEMPLATES)
+        return (template_name(s) for s in TEMPLATES)
 
     def __len__(self) -> int:
         return len(TEMPLATES)
@@ -117,7 +125,7 @@ def signal_table_markdown() -> str:
     """The signal table of docs/MODEL.md (Markdown): one row per template."""
     lines = ["| signal | unit | meaning | FMU output |", "|---|---|---|---|"]
     for s in TEMPLATES:
-        name = s.name.replace("{j}", "<joint>").replace("{t}", "<tendon>")
-        text = s.description.replace("{j}", "the joint's").replace("{t}", "the tendon's")
+        name = template_name(s)
+        text = s.description.replace("{j}", "<joint>").replace("{t}", "<tendon>")
         lines.append(f"| `{name}` | {s.unit} | {text} | {s.fmu or '-'} |")
     return "\n".join(lines) + "\n"

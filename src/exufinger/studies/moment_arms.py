@@ -70,9 +70,27 @@ def moment_arms(
     return np.array(out)
 
 
-def literature_pairs(params: Params) -> list[tuple[str, str]]:
-    """(tendon, joint) of every crossed joint of a tendon of ``params`` that the literature table has."""
-    return [(t, j) for t in params.tendons for j in params.tendon[t].crossed() if (t, j) in LITERATURE]
+def _literature_check(tendon: str, joint: str, values_mm: np.ndarray) -> dict[str, Any]:
+    """The model's arms [mm] over the range against the literature values of (``tendon``, ``joint``); status
+    'no literature' where data/targets.toml has none (a tendon added in the parameters)."""
+    low, high = round(float(values_mm.min()), 6), round(float(values_mm.max()), 6)
+    if (tendon, joint) not in LITERATURE:
+        return {"min_mm": low, "max_mm": high, "bounds_mm": None, "inside": None, "status": "no literature",
+                "literature": []}  # fmt: skip
+    lo, hi = bounds(tendon, joint)
+    inside = bool(values_mm.min() >= lo * 1e3 - 1e-6 and values_mm.max() <= hi * 1e3 + 1e-6)  # 1 nm: the quotient
+    on_bound = min(abs(values_mm.min() - lo * 1e3), abs(values_mm.max() - hi * 1e3)) <= ON_BOUND_MM
+    return {
+        "min_mm": low,
+        "max_mm": high,
+        "bounds_mm": [round(lo * 1e3, 6), round(hi * 1e3, 6)],
+        "inside": inside,
+        "status": "OUTSIDE" if not inside else ("ON BOUND" if on_bound else "inside"),
+        "literature": [
+            {"source": v.source, "low_mm": round(v.low * 1e3, 6), "high_mm": round(v.high * 1e3, 6)}
+            for v in LITERATURE[(tendon, joint)]
+        ],
+    }
 
 
 ON_BOUND_MM = 0.01
@@ -86,29 +104,13 @@ def table(params: Params, n: int = 17) -> dict[str, Any]:
     lengths = PathLengths(params)
     arms: dict[str, dict[str, list[float]]] = {}
     check: dict[str, dict[str, Any]] = {}
-    for tendon, joint in literature_pairs(params):
-        arms.setdefault(tendon, {})
-        check.setdefault(tendon, {})
-        # an extensor's arm as the magnitude it extends with (-dL/dtheta is negative on the dorsal side)
-        sign = params.tendon[tendon].sign()
-        values = sign * moment_arms(params, tendon, joint, np.radians(angles_deg), lengths=lengths) * 1e3
-        lo, hi = bounds(tendon, joint)
-        arms[tendon][joint] = [round(float(v), 6) for v in values]
-        inside = bool(
-            values.min() >= lo * 1e3 - 1e-6 and values.max() <= hi * 1e3 + 1e-6
-        )  # 1 nm: the difference quotient
-        on_bound = min(abs(values.min() - lo * 1e3), abs(values.max() - hi * 1e3)) <= ON_BOUND_MM
-        check[tendon][joint] = {
-            "min_mm": round(float(values.min()), 6),
-            "max_mm": round(float(values.max()), 6),
-            "bounds_mm": [round(lo * 1e3, 6), round(hi * 1e3, 6)],
-            "inside": inside,
-            "status": "OUTSIDE" if not inside else ("ON BOUND" if on_bound else "inside"),
-            "literature": [
-                {"source": v.source, "low_mm": round(v.low * 1e3, 6), "high_mm": round(v.high * 1e3, 6)}
-                for v in LITERATURE[(tendon, joint)]
-            ],
-        }
+    for tendon, t in params.tendon.items():
+        arms[tendon], check[tendon] = {}, {}
+        for joint in t.crossed():
+            # an extensor's arm as the magnitude it extends with (-dL/dtheta is negative on the dorsal side)
+            values = t.sign() * moment_arms(params, tendon, joint, np.radians(angles_deg), lengths=lengths) * 1e3
+            arms[tendon][joint] = [round(float(v), 6) for v in values]
+            check[tendon][joint] = _literature_check(tendon, joint, values)
     return {
         "angles_deg": [float(a) for a in angles_deg],
         "posture_deg": dict(zip(JOINTS, params.initial.angles_deg())),
@@ -123,22 +125,24 @@ def plot(data: dict[str, Any], path: str | Path, title: str = "") -> Path:
     from matplotlib.figure import Figure
 
     pairs = [(t, j) for t, joints in data["check"].items() for j in joints]
-    fig = Figure(figsize=(3.0 * len(pairs), 3.4))
-    axes = fig.subplots(1, len(pairs), sharey=True)
+    fig = Figure(figsize=(3.0 * max(1, len(pairs)), 3.4))
+    axes = fig.subplots(1, max(1, len(pairs)), sharey=True, squeeze=False)[0]
     angles = data["angles_deg"]
-    colors = {"Ketchum": "tab:green", "An": "tab:purple", "MuJoCo": "tab:orange"}
+    sources = sorted({lit["source"] for t, j in pairs for lit in data["check"][t][j]["literature"]})
+    palette = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
+    colors = {src: palette[k % len(palette)] for k, src in enumerate(sources)}
     for ax, (tendon, joint) in zip(axes, pairs):
         info = data["check"][tendon][joint]
         for lit in info["literature"]:
-            color = colors[lit["source"].split()[0]]
+            color = colors[lit["source"]]
             if lit["high_mm"] > lit["low_mm"]:
                 ax.axhspan(lit["low_mm"], lit["high_mm"], color=color, alpha=0.18, label=lit["source"])
             else:
                 ax.axhline(lit["low_mm"], color=color, ls="--", lw=1.2, label=lit["source"])
-        for b in info["bounds_mm"]:
+        for b in info["bounds_mm"] or []:
             ax.axhline(b, color="0.4", ls=":", lw=1.0, label="bounds (min/max of the literature)")
         ax.plot(angles, data["moment_arm_mm"][tendon][joint], "k-", lw=2, label="model (-dL/dtheta)")
-        ax.set_title(f"{tendon} at the {joint}" + ("" if info["inside"] else " (outside)"), fontsize=10)
+        ax.set_title(f"{tendon} at the {joint}" + (" (outside)" if info["inside"] is False else ""), fontsize=10)
         ax.set_xlabel(f"{joint} flexion [deg]")
         ax.set_xlim(angles[0], angles[-1])
         ax.grid(alpha=0.3)

@@ -28,7 +28,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from exufinger.params import JOINTS, ParameterError, Params, default_params, parse_value
-from exufinger.simulation import interrupts
+from exufinger.simulation import interrupts, scenarios
 from exufinger.simulation.files import ResultFolder, save_figure, write_atomic
 
 SCHEMA = "exufinger-sweep/1"
@@ -263,7 +263,7 @@ def sweep(
     progress: bool = False,
 ) -> SweepResult:
     """Simulate ``scenario`` at every point of ``design`` (dicts of dotted keys; applied on top of
-    ``params`` (packaged defaults if None) and ``overrides``). ``workers`` > 1: a multiprocessing pool of
+    ``params`` (the scenario's packaged preset if None) and ``overrides``). ``workers`` > 1: a multiprocessing pool of
     that size; ``mpi``: the MPI pool of ``mpiexec`` (see the module docstring). ``progress``: a progress
     bar on stderr. Raises :class:`ParameterError` (listing the point) before running if a point is invalid."""
     from exudyn.processing import ParameterVariation
@@ -273,7 +273,7 @@ def sweep(
         raise ParameterError(["sweep: the design has no points"])
     if workers < 1:
         raise ParameterError([f"sweep: workers must be at least 1, got {workers}"])
-    base = params if params is not None else default_params()
+    base = params if params is not None else default_params(scenarios.get(scenario).preset)
     overrides = dict(overrides or {})
     _check_design(design, scenario, base, overrides)
     keys = list(dict.fromkeys(k for p in design for k in p))
