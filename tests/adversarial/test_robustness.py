@@ -133,7 +133,7 @@ def test_a_table_where_a_number_belongs_is_refused():
         ("routing.pulleys.middle", "no", "routing.pulleys.middle = 'no': expected true or false"),
         ("simulation.stop_joint", "TIP", "simulation.stop_joint = 'TIP': not one of any, MCP, PIP, DIP"),
         ("simulation.user_functions", 3, "not one of python, symbolic"),
-        ("passive.PIP.static", [1, 2, 3], "passive.PIP.static = (1, 2, 3): expected a list of 4 numbers"),
+        ("passive.PIP.static", [1, 2, 3], "passive.PIP.static = [1, 2, 3]: expected a list of 4 numbers"),
         ("passive.PIP.stiffness", [1, math.nan, 3], "passive.PIP.stiffness[1] = nan: not a finite number"),
         ("passive.DIP.static", [1, 2, 3, 10**400], "passive.DIP.static[3]"),
         ("citation", 3, "citation = 3: expected a string"),
