@@ -17,6 +17,8 @@ measures, in one run (see docs/PERFORMANCE.md for the method and the recorded fi
   mpiexec exists, on 2 MPI workers;
 - ``breakdown``: where the time of one FMU communication step goes, in process: Exudyn's SolveSteps, the
   fault checks, the rest of the Python step, the outputs (bench_breakdown.py);
+- ``scaling``: how the cost grows with simulated time, with the size of a sweep and with its workers
+  (bench_scaling.py);
 - ``peer``: the same model in MuJoCo (bench_mujoco.py, the ``bench`` extra), its deviation from exufinger
   and the cost ratio of exufinger's fast path to MuJoCo's (skipped without mujoco).
 
@@ -45,12 +47,13 @@ sys.path.insert(0, str(HERE))
 import bench_breakdown  # noqa: E402  (benchmarks/ is a folder of scripts, not a package)
 import bench_fmu  # noqa: E402
 import bench_mujoco  # noqa: E402
+import bench_scaling  # noqa: E402
 import bench_steps  # noqa: E402
 
 import exufinger as ef  # noqa: E402
 from exufinger.simulation.files import write_atomic  # noqa: E402
 
-SECTIONS = ("step_cost", "simulate", "reproduce", "fmu", "sweep", "breakdown", "peer")
+SECTIONS = ("step_cost", "simulate", "reproduce", "fmu", "sweep", "breakdown", "peer", "scaling")
 TARGETS = {
     "step_cost_ratio_symbolic_to_floor": ("<=", 1.3),
     "fmu_real_time_factor": (">=", 25.0),
@@ -58,6 +61,7 @@ TARGETS = {
     "reproduce_wall_s": ("<=", 3.0),
     "sweep_speedup_2_workers": (">=", 1.7),
     "peer_ratio_fast_to_mujoco": ("<=", 1.0),
+    "sweep_16_outside_share": ("<", 0.1),
 }
 """Performance targets (issue #17 where it sets one): the measured key, the comparison and the bound."""
 
@@ -176,6 +180,9 @@ def check_targets(results: dict[str, Any]) -> dict[str, Any]:
         measured["reproduce_wall_s"] = min(walls)
     if "speedup_2_workers" in results.get("sweep", {}):
         measured["sweep_speedup_2_workers"] = results["sweep"]["speedup_2_workers"]
+    scaling = results.get("scaling", {}).get("sweep_size", {})
+    if scaling.get("outside_points") == 16:
+        measured["sweep_16_outside_share"] = scaling["outside_share_serial"]
     peer = results.get("peer", {}).get("step_0.1ms", {})
     if "ratio_fast_to_mujoco" in peer:
         measured["peer_ratio_fast_to_mujoco"] = peer["ratio_fast_to_mujoco"]
@@ -222,6 +229,8 @@ def run(sections: list[str], repeat: int, quick: bool) -> dict[str, Any]:
             results[name] = bench_breakdown.step_breakdown(stop=0.02 if quick else 0.5, repeat=repeat)
         elif name == "peer":
             results[name] = bench_mujoco.peer_section(repeat, quick)
+        elif name == "scaling":
+            results[name] = bench_scaling.scaling(repeat, quick)
         results[name]["section_wall_s"] = round(time.perf_counter() - t0, 2)
     results["machine"]["load_average_end"] = _load_average()
     results["total_wall_s"] = round(time.perf_counter() - t_all, 2)

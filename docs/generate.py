@@ -270,6 +270,41 @@ def _peer_rows(peer: dict, targets: dict) -> list[tuple[str, str, str, str]]:
     return rows
 
 
+def scaling_table() -> str:
+    """How the cost grows (the ``scaling`` section of the committed benchmark run; docs/PERFORMANCE.md)."""
+    b = json.loads(BENCHMARKS.read_text(encoding="utf-8"))
+    sc, targets = b["scaling"], b["targets"]
+    lines = [
+        "From docs/performance/benchmarks.json, fast numerics (symbolic, moment-arm ropes, adaptive steps):",
+        "",
+        f"| `{sc['simulated_time']['scenario']}` to t_end [s] | wall [s] | wall per simulated second [s] |",
+        "| --- | --- | --- |",
+    ]
+    lines += [
+        f"| {r['simulated_s']:g} | {r['wall_s']:.3f} | {r['wall_per_simulated_s']:.3f} |"
+        for r in sc["simulated_time"]["rows"]
+    ]
+    sw = sc["sweep_size"]
+    lines += [
+        "",
+        f"| sweep of `{sw['scenario']}`: points | workers | wall [s] | simulations/s |",
+        "| --- | --- | --- | --- |",
+    ]
+    lines += [
+        f"| {r['points']} | {r['workers']} | {r['wall_s']:.3f} | {r['simulations_per_s']:.1f} |" for r in sw["rows"]
+    ]
+    t = targets.get("sweep_16_outside_share", {})
+    met = "met" if t.get("met") else ("**not met**" if t.get("met") is False else "not measured")
+    lines += [
+        "",
+        f"One run alone takes {sw['single_run_s']:.3f} s; a whole serial sweep of {sw['outside_points']} points "
+        f"(checking the points, running them, writing its files) takes {sw['whole_serial_sweep_s']:.2f} s, "
+        f"{100 * sw['outside_share_serial']:.0f} % of it outside the simulations (target "
+        f"{t.get('target', '< 0.1')}: {met}). MPI workers: the sweep rows of the table above.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def step_breakdown() -> str:
     """Where one FMU communication step's time goes (the ``breakdown`` and ``fmu`` sections of the committed
     benchmark run; docs/PERFORMANCE.md)."""
@@ -337,6 +372,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "performance-figures": performance_figures,
     "fmu-cost": fmu_cost_table,
     "step-breakdown": step_breakdown,
+    "scaling": scaling_table,
     "validation-summary": validation_summary,
     "stimulation": stimulation_table,
     "reference-agreement": reference_agreement_table,

@@ -309,7 +309,7 @@ def test_benchmark_suite_quick_run_writes_its_json(tmp_path):
             str(ROOT / "benchmarks" / "run.py"),
             "--quick",
             "--only",
-            "step_cost,sweep,breakdown",
+            "step_cost,sweep,breakdown,scaling",
             "--out",
             str(out),
         ],
@@ -333,6 +333,10 @@ def test_benchmark_suite_quick_run_writes_its_json(tmp_path):
         res["sweep"]["workers_1"]["backend"] == "serial" and res["sweep"]["workers_2"]["backend"] == "multiprocessing"
     )
     assert res["sweep"]["speedup_2_workers"] > 0
+    scaling = res["scaling"]
+    assert [r["simulated_s"] for r in scaling["simulated_time"]["rows"]] == [0.625, 1.25]
+    assert {(r["points"], r["workers"]) for r in scaling["sweep_size"]["rows"]} == {(2, 1), (2, 2), (4, 1), (4, 2)}
+    assert 0.0 <= scaling["sweep_size"]["outside_share_serial"] < 1.0
     parts = res["breakdown"]
     assert parts["steps"] == 20 and parts["integration_steps_per_do_step"] >= 1
     assert all(parts[f"{p}_us"] > 0 for p in ("solve_steps", "checks", "python_other", "outputs"))
