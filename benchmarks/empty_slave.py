@@ -1,20 +1,22 @@
 """The empty FMU of the FMU benchmark: a pythonfmu co-simulation slave whose doStep does nothing.
 
-It has as many inputs and Real outputs as the finger FMU's length drive uses (2 inputs, 23 Real
-outputs), so that its cost per communication step is what the host (fmpy) and pythonfmu add to every
-step of any Python FMU with that interface, with and without reading and writing the variables.
+It has as many inputs and Real outputs as the finger FMU's length drive uses (its 2 length inputs, and
+every Real output of exufinger.cosim.variables.OUTPUTS), so that its cost per communication step is what
+the host (fmpy) and pythonfmu add to every step of any Python FMU with that interface, with and without
+reading and writing the variables.
 """
 
 import os
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 
+from exufinger.cosim.variables import OUTPUTS
 from exufinger.fmu.exufinger_fmu_startup import release_at_exit
 
 # pythonfmu's exit-time use after free (docs/FMU.md, "Exit of any host"): the library's own clean-up, called first
 release_at_exit(os.path.dirname(os.path.abspath(__file__)))
 
-N_OUTPUTS = 23
+N_OUTPUTS = sum(kind == "Real" for kind, _, _ in OUTPUTS.values())
 
 
 class ExufingerEmptyBenchmark(Fmi2Slave):
