@@ -262,17 +262,10 @@ class FingerModel:
     def rope_tension(self, tendon: str, state: tuple[np.ndarray, np.ndarray] | None = None) -> float:
         """Current rope force [N] (positive = tension; a slack rope shows at most -regularization_force);
         ``state``: the :meth:`joint_state` if already at hand."""
-        if tendon not in self.ropes:  # a moment-arm rope
-            assert self.moment_arm_ropes is not None
-            node = self.rope_nodes[tendon]
-            s = self.mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates)  # a float: one coordinate
-            s_t = self.mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates_t)
-            theta, omega = state if state is not None else self.joint_state()
-            return float(self.moment_arm_ropes.tension(tendon, theta, omega, s, s_t))
-        return float(self.mbs.GetObjectOutput(self.ropes[tendon], exu.OutputVariableType.ForceLocal))
+        return self.rope_tensions(state)[tendon]
 
     def rope_tensions(self, state: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, float]:
-        """:meth:`rope_tension` of every tendon [N], reading the drive coordinates once."""
+        """The rope force [N] of every tendon (see :meth:`rope_tension`), reading the drive coordinates once."""
         theta, omega = state if state is not None else self.joint_state()
         ropes = self.moment_arm_ropes
         out: dict[str, float] = {}

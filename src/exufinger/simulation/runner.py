@@ -170,7 +170,7 @@ class Sampler:
         """SimulationError for a state no finger can be in: a joint faster than :data:`MAX_JOINT_RATE_DEG_S`,
         or further past its range than :data:`RANGE_MARGIN_DEG` (:data:`UNLIMITED_MARGIN_DEG` without the limits)."""
         m = self.model
-        tensions = ", ".join(f"{tn} {m.rope_tension(tn, (theta, omega)):.4g}" for tn in self.tendons)
+        tensions = ", ".join(f"{tn} {f:.4g}" for tn, f in m.rope_tensions((theta, omega)).items())
         hint = (
             f"(rope tensions {tensions} N): the drive is more than the model resolves or a finger can take; "
             f"check the tendon speeds or forces, rope.axial_stiffness and rope.axial_damping"
