@@ -1,6 +1,7 @@
 """Small pieces shared by several test modules."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -46,3 +47,21 @@ def force_steps(params: ef.Params, n: int, forces) -> np.ndarray:
             + [cosim.outputs[f"tension_{tn}"] for tn in PAPER_TENDONS]
         )
     return np.array(out)
+
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+def doc_text(name: str) -> str:
+    """docs/NAME (or README.md) with every run of white space made one space, so that a sentence matches however
+    the page wraps it."""
+    path = DOCS.parent / name if name == "README.md" else DOCS / name
+    return " ".join(path.read_text(encoding="utf-8").split())
+
+
+def assert_documented(name: str, *texts: str) -> None:
+    """Each of ``texts`` (a measured number with the words around it, formatted as the page types it) is in
+    docs/NAME: a change of the model that moves the number fails here instead of leaving the page stale."""
+    page = doc_text(name)
+    missing = [t for t in texts if " ".join(t.split()) not in page]
+    assert not missing, f"docs/{name} no longer says what was measured; it should say: {missing}"
