@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import PAPER_TENDONS
+from helpers import PAPER_TENDONS, assert_documented
 
 import exufinger as ef
 from exufinger.cosim.variables import FMU_NUMERICS
@@ -31,6 +31,11 @@ def test_the_limits_leave_every_paper_run_unchanged(run_cache, name):
         np.testing.assert_array_equal(with_limits[signal], without[signal], err_msg=signal)
 
 
+def test_the_page_counts_the_paper_runs_the_test_above_compares():
+    n = len(scenarios.names("reproduction"))
+    assert_documented("MODEL.md", f"with and without the limits all {n} scenarios give bit-identical results (tested)")
+
+
 @pytest.mark.parametrize("numerics", ["fmu", pytest.param("library", marks=pytest.mark.slow)])
 def test_a_drive_that_never_stops_keeps_the_joints_at_their_ends(numerics):
     """The length drive pulls on with the joints at their ends: the limits hold them there until the rope
@@ -47,6 +52,7 @@ def test_a_drive_that_never_stops_keeps_the_joints_at_their_ends(numerics):
         # at 1 kN of rope tension (about 13 N m on the MCP) the 1e4 N m/rad stops give way by < 0.1 deg
         assert lo - 1.0 < theta.min() and theta.max() < hi + 1.0, (j, theta.min(), theta.max())
     assert r["theta_PIP_deg"].max() > ends(p, "PIP")[1]  # it really was pushed into the stop
+    assert_documented("MODEL.md", "up to then every joint stays within 1 deg of its end (tests/test_joint_limits.py)")
     assert r.t_stop > 0.5 and np.isfinite(r["tension_FDS"]).all()
 
 

@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from helpers import PAPER_TENDONS
+from helpers import PAPER_TENDONS, assert_documented
 
 import exufinger as ef
+from exufinger.cosim.variables import FMU_NUMERICS
 from exufinger.model import muscle as mu
 from exufinger.params import ParameterError
 
@@ -44,6 +45,7 @@ def test_force_velocity_rises_monotonically_towards_an_eccentric_plateau():
     slope = np.gradient(f, v)
     assert slope[np.searchsorted(v, 1.0)] < slope[np.searchsorted(v, 0.0)] / 8
     assert 1.79 < mu.force_velocity(1.0) < mu.force_velocity(2.0) < 2.05
+    assert_documented("MUSCLE.md", f"(f_V(+1) = {mu.force_velocity(1.0):.3f}, f_V(+2) = {mu.force_velocity(2.0):.3f})")
 
 
 LAW = mu.Musculotendon(
@@ -96,7 +98,11 @@ def test_activation_rises_faster_than_it_falls_and_settles_at_the_excitation():
     assert a[-1] == pytest.approx(1.0, abs=1e-4)
     t, a = _trace(mu.Activation(0.015, 0.060, a0=1.0), 0.0, 0.5)
     half_down = float(np.interp(-0.5, -a, t))
-    assert a[-1] < 1e-3 and half_down > 1.3 * rise  # 20.3 ms against 14.8 ms
+    assert a[-1] < 1e-3 and half_down > 1.3 * rise
+    assert_documented(
+        "MUSCLE.md",
+        f"a step 0 to 1 reaches a = 0.5 in {1e3 * rise:.1f} ms, and the step back to 0 takes {1e3 * half_down:.1f} ms",
+    )
     _, a = _trace(mu.Activation(0.015, 0.060), 0.3, 1.0)
     assert a[-1] == pytest.approx(0.3, abs=1e-6)
     act = mu.Activation(0.015, 0.060)
@@ -152,12 +158,16 @@ def test_bad_drive_parameters_name_the_field(overrides, field):
     assert any(p.startswith(field) for p in info.value.problems), info.value.problems
 
 
-def test_the_length_drive_ignores_the_muscles():
-    r = ef.simulate("fig6-passive")
+def test_the_length_drive_ignores_the_muscles(run_cache):
+    r = run_cache("fig6-passive")
     for tn in PAPER_TENDONS:
         assert not r[f"muscle_force_{tn}"].any() and not r[f"activation_{tn}"].any()
         # the fibres shorten with the rope's proximal end (rigid tendon), at the prescribed speed
         assert np.allclose(np.diff(r[f"fiber_length_{tn}"]), np.diff(r[f"fiber_length_{tn}"])[0], rtol=0.05)
+    # docs/MUSCLE.md ("Passive fibre force off by default"): stretched past l_opt at the paper's initial posture
+    start = r["fiber_length_FDS"][0] / r.params.muscle["FDS"].optimal_fiber_length
+    assert 1.0 < start < 1.6
+    assert_documented("MUSCLE.md", f"the fibres of FDS start at l~ = {start:.2f} at the paper's initial posture")
 
 
 def test_force_drive_tables_pull_the_ropes_with_the_commanded_tension():
@@ -195,9 +205,11 @@ def test_stimulation_drive_is_deterministic():
         assert np.array_equal(a[k], b[k])
 
 
-def test_a_relaxed_muscle_stays_with_the_finger_after_a_contraction():
+def _after_a_contraction(**overrides) -> ef.Result:
+    """Fig. 6's start with both muscles fully excited for 0.2 s, then relaxed, to 4 s (docs/MUSCLE.md, "Fibre
+    damping on lengthening")."""
     pulse = [[0.0, 1.0], [0.2, 1.0], [0.21, 0.0]]
-    r = ef.simulate(
+    return ef.simulate(
         "fig6-passive",
         overrides={
             "drive.mode": "excitation",
@@ -205,9 +217,47 @@ def test_a_relaxed_muscle_stays_with_the_finger_after_a_contraction():
             "drive.FDP": pulse,
             "simulation.t_end": 4.0,
             "simulation.stop_angle_deg": 180.0,
+            **overrides,
         },
     )
+
+
+def _damping_force(r: ef.Result, tn: str) -> np.ndarray:
+    """The fibre damping term beta F_max max(v~, 0) cos(alpha) [N] of ``tn``'s muscle force, per sample."""
+    m = r.params.muscle[tn]
+    lm, vm = r[f"fiber_length_{tn}"], r[f"fiber_velocity_{tn}"]
+    height = m.optimal_fiber_length * math.sin(math.radians(m.pennation_deg))
+    cos_a = np.sqrt(lm**2 - height**2) / lm
+    v_n = vm / (m.max_contraction_velocity * m.optimal_fiber_length)
+    return m.fiber_damping * m.max_isometric_force * np.maximum(v_n, 0.0) * cos_a
+
+
+def test_a_relaxed_muscle_stays_with_the_finger_after_a_contraction():
+    r = _after_a_contraction()
     for tn in PAPER_TENDONS:
         start, late = r[f"fiber_length_{tn}"][0], r[f"fiber_length_{tn}"][r.time >= 2.0]
         assert late.max() < 1.01 * start  # back at its relaxed length, not drifting away
         assert np.abs(r[f"fiber_velocity_{tn}"][r.time >= 3.0]).max() < 1e-4
+    # the damping resists the extension, with a small fraction of F_max, and never exceeds the muscle force
+    damping = {tn: _damping_force(r, tn) for tn in PAPER_TENDONS}
+    for tn in PAPER_TENDONS:
+        assert np.all(damping[tn] <= r[f"muscle_force_{tn}"] + 1e-9)
+    strongest = max(PAPER_TENDONS, key=lambda tn: damping[tn].max())
+    peak = damping[strongest].max()
+    assert 0.0 < peak < 0.05 * r.params.muscle[strongest].max_isometric_force
+    assert r.time[damping[strongest].argmax()] > 0.21  # after the contraction: while the finger extends
+    assert_documented("MUSCLE.md", f"the damping resists with at most {peak:.1f} N ({strongest})")
+
+
+def test_without_fibre_damping_a_relaxed_muscle_lengthens_without_bound():
+    # with the FMU's numerics, for speed: the library's give the same length to 1e-5 m (0.25891 against 0.25890 m)
+    undamped = {f"muscle.{tn}.fiber_damping": 0.0 for tn in PAPER_TENDONS}
+    r = _after_a_contraction(**FMU_NUMERICS, **undamped)
+    m = r.params.muscle["FDS"]
+    length = r["fiber_length_FDS"]
+    assert r.time[-1] == pytest.approx(4.0)
+    assert length[-1] > 2.0 * length[0] and r["fiber_velocity_FDS"][-1] > 0.0  # still lengthening at 4 s
+    assert_documented(
+        "MUSCLE.md",
+        f"(FDS: {length[-1]:.2f} m = {length[-1] / m.optimal_fiber_length:.1f} l_opt at {r.time[-1]:.0f} s,",
+    )

@@ -3,9 +3,10 @@ shows what the paper reports qualitatively, with the tolerances of docs/MUSCLE.m
 
 import numpy as np
 import pytest
-from helpers import PAPER_TENDONS
+from helpers import PAPER_TENDONS, angles_deg, assert_documented
 
 import exufinger as ef
+from exufinger.model.passive import rest_posture_deg
 from exufinger.simulation import scenarios
 from exufinger.studies.reproduce import stimulation_measures
 
@@ -53,3 +54,55 @@ def test_the_relaxed_start_is_the_rest_posture_of_the_passive_torques(run_cache)
     before = r.time < 0.7  # no current above the recruitment threshold yet
     for j in ef.JOINTS:
         assert np.ptp(r[f"theta_{j}_deg"][before]) < 1e-3  # (the slack ropes' regularisation force remains)
+    start = r.angles_deg(0)
+    assert np.allclose(list(start.values()), scenarios.rest_within_ranges(r.params), rtol=0, atol=1e-9)
+    fiber = r["fiber_length_FDS"][0] / r.params.muscle["FDS"].optimal_fiber_length
+    assert 1.0 < fiber < 1.6
+    assert_documented(
+        "MUSCLE.md",
+        f"With the paper preset that posture is MCP {start['MCP']:.1f}, PIP {start['PIP']:.1f}, "
+        f"DIP {start['DIP']:.1f} deg.",
+        f"the model's relaxed PIP is at {start['PIP']:.0f} deg",
+        f"at the paper's initial posture and at {fiber:.2f} at the relaxed one",
+    )
+
+
+def test_the_physiological_preset_rests_its_dip_at_the_extension_end():
+    params = ef.scenario_params("fig8-stimulation", ef.default_params("physiological"))
+    start = params.initial.angles_deg()
+    free = rest_posture_deg(params.passive, ef.default_params("physiological").initial.angles_deg())
+    end = params.joint_limits.joint("DIP").extension_deg
+    assert free[2] < end and start[2] == end and list(start[:2]) == free[:2]
+    assert_documented(
+        "MUSCLE.md",
+        f"With the physiological preset it is {start[0]:.1f}, {start[1]:.1f}, {end:g} deg: the DIP rests at its "
+        f"extension end, not at {free[2]:.1f} deg.",
+    )
+
+
+def test_with_a_lower_saturation_the_protocol_reaches_every_joint_end_before_the_hold():
+    """docs/MUSCLE.md, "Recruitment curve": 'With a saturation of 8 mA the finger reaches every joint end before
+    the hold.' (at the default 20 mA it reaches none, test_a_stimulation_run_flexes_...)"""
+    saturation = 8.0
+    r = ef.simulate("fig8-stimulation", overrides={"stimulation.saturation_mA": saturation})
+    hold = scenarios.FIG8_CURRENT_MA[1][0]  # the current reaches 2 mA and is held
+    rising = r.time <= hold
+    for j in ef.JOINTS:
+        end = r.params.joint_limits.joint(j).flexion_deg
+        assert r[f"theta_{j}_deg"][rising].max() > end - 0.5, j
+    assert_documented(
+        "MUSCLE.md", f"With a saturation of {saturation:g} mA the finger reaches every joint end before the hold."
+    )
+
+
+@pytest.mark.slow
+def test_python_and_symbolic_user_functions_agree(run_cache):
+    """docs/MUSCLE.md: 'The Python and symbolic runs of the stimulation scenarios agree within 2e-4 deg.'"""
+    bound = 2e-4  # the page's, as it types it below
+    for name in STIMULATION:
+        symbolic = run_cache(name)
+        assert symbolic.params.simulation.user_functions == "symbolic"
+        python = ef.run_params(ef.with_overrides(symbolic.params, {"simulation.user_functions": "python"}))
+        np.testing.assert_array_equal(python.time, symbolic.time)
+        assert np.abs(angles_deg(python) - angles_deg(symbolic)).max() < bound, name
+    assert_documented("MUSCLE.md", "the stimulation scenarios agree within 2e-4 deg")

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import PAPER_TENDONS
+from helpers import PAPER_TENDONS, assert_documented
 
 import exufinger as ef
 from exufinger.cosim.instance import FmuCore
@@ -136,6 +136,7 @@ def test_a_free_extensor_leaves_the_length_drive_runs_as_they_were():
     assert with_edc.t_stop == without.t_stop
     for j in ef.JOINTS:
         assert np.abs(with_edc[f"theta_{j}_deg"] - without[f"theta_{j}_deg"]).max() < 5e-4
+    assert_documented("MODEL.md", "the Fig. 6 run then changes by less than 5e-4 deg")
     assert with_edc["tension_EDC"].max() < 0.05  # only the drive coordinate's inertia
 
 

@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 import pytest
-from helpers import PAPER_TENDONS
+from helpers import PAPER_TENDONS, assert_documented
 
 import exufinger as ef
 from exufinger.simulation import scenarios
@@ -28,8 +28,11 @@ def test_a_drive_no_finger_can_follow_is_an_error_not_a_summary():
         "run", "fig6-passive", "--set", "rope.axial_damping=1e6", "--set", "tendon.FDS.speed=1", "--json"
     )
     assert code == 3 and out == "", out
-    assert "tendon FDS: tension" in err and "more than a tendon can carry" in err and "t = " in err, err
+    assert "tendon FDS: tension" in err and "more than a tendon can carry" in err, err
     assert len(err.strip().splitlines()) == 1
+    t = float(re.search(r"at t = ([0-9.]+) s", err).group(1))
+    assert t == 0.0  # at the first sample
+    assert_documented("MODEL.md", f"--set tendon.FDS.speed=1` ends at t = {t:g} on the tension bound")
 
 
 def test_a_stop_angle_passed_far_within_one_sample_is_an_error():
@@ -94,11 +97,37 @@ def test_a_joint_pressed_far_past_its_range_is_an_error():
     assert angle >= end + RANGE_MARGIN_DEG - 0.05 and e.partial.t_stop < e.time  # refused at the margin (1 decimal)
 
 
+def peak_rate_deg_s(r: ef.Result) -> float:
+    """The fastest joint rate [deg/s] of a run, from the change between samples."""
+    return max(np.abs(np.diff(r[f"theta_{j}_deg"])).max() / r.params.simulation.output_interval for j in ef.JOINTS)
+
+
 @pytest.mark.parametrize("name", scenarios.names("reproduction"))
 def test_every_paper_run_is_far_inside_the_plausible_states(run_cache, name):
     r = run_cache(name)
-    rates = [np.abs(np.diff(r[f"theta_{j}_deg"])).max() / r.params.simulation.output_interval for j in ef.JOINTS]
-    assert max(rates) < MAX_JOINT_RATE_DEG_S / 10  # at most 327 deg/s (Fig. 5)
+    assert peak_rate_deg_s(r) < MAX_JOINT_RATE_DEG_S / 10
+    assert max(r[f"tension_{tn}"].max() for tn in r.tendons) < MAX_TENSION_N / 100
+
+
+PAPER_TENSION_BOUND_N = 5.0
+"""The bound docs/MODEL.md gives for the rope tensions of the paper's runs."""
+
+
+def test_the_margins_to_the_papers_runs_are_the_documented_ones(run_cache):
+    """docs/MODEL.md, "Plausibility": '(10,000 deg/s, 30 times the fastest paper run, 327 deg/s in Fig. 5)' and
+    '(1 kN; the paper's runs stay below 5 N)'."""
+    runs = {name: run_cache(name) for name in scenarios.names("reproduction")}
+    rates = {name: peak_rate_deg_s(r) for name, r in runs.items()}
+    fastest = max(rates, key=rates.get)
+    assert fastest == "fig5-no-passive"
+    tension = max(r[f"tension_{tn}"].max() for r in runs.values() for tn in r.tendons)
+    assert tension < PAPER_TENSION_BOUND_N
+    assert_documented(
+        "MODEL.md",
+        f"{MAX_JOINT_RATE_DEG_S:,.0f} deg/s, {int(MAX_JOINT_RATE_DEG_S // rates[fastest])} times the fastest paper "
+        f"run, {rates[fastest]:.0f} deg/s in Fig. 5)",
+        f"the paper's runs stay below {PAPER_TENSION_BOUND_N:g} N",
+    )
 
 
 def test_an_fmu_fed_an_impossible_force_ends_in_its_error_state(fmus):
