@@ -23,6 +23,7 @@ from exufinger.cosim.variables import fmu_default_params, fmu_variables
 from exufinger.params import JOINTS
 from exufinger.simulation.signals import signal_table_markdown
 from exufinger.studies.reproduce import cell
+from exufinger.studies.targets import PAPER_FIG6
 
 ROOT = Path(__file__).resolve().parent.parent
 REPRODUCTION = ROOT / "docs" / "reproduction" / "reproduction.json"
@@ -60,6 +61,228 @@ def reproduction_count() -> str:
     """How many rows of the committed reproduction are within tolerance (docs/REPRODUCTION.md)."""
     rows = _reproduction()["rows"]
     return f"Summary: {sum(r['pass'] for r in rows)} of {len(rows)} rows within tolerance.\n"
+
+
+def _row(rows: list[dict], scenario: str, quantity: str) -> dict:
+    return next(r for r in rows if r["scenario"] == scenario and r["quantity"] == quantity)
+
+
+def _signed(value: float, digits: int = 1) -> str:
+    return f"{value:+.{digits}f}" if round(value, digits) != 0 else f"{0:.{digits}f}"
+
+
+def reproduction_results() -> str:
+    """The headline results of the committed reproduction in words, and the rows outside tolerance
+    (docs/REPRODUCTION.md)."""
+    rows = _reproduction()["rows"]
+
+    def model(scenario: str, quantity: str) -> float:
+        return _row(rows, scenario, quantity)["model"]
+
+    def paper(scenario: str, quantity: str) -> float:
+        return _row(rows, scenario, quantity)["paper"]
+
+    fig6 = {j: model("fig6-passive", f"net change {j}") for j in ("DIP", "PIP", "MCP")}
+    p6 = {j: paper("fig6-passive", f"net change {j}") for j in ("DIP", "PIP", "MCP")}
+    spread = model("fig6-passive", "spread of the flexion onsets (sustained positive velocity)")
+    fig7 = [abs(model("fig7-no-proximal-pulleys", f"final {j} minus Fig. 6 final")) for j in JOINTS]
+    sens = [(j, q) for j in ("dip", "pip", "mcp") for q in ("torque", "radius")]
+    sens_model = ", ".join(
+        f"{j.upper()} {q} {_signed(model(f'sens-{j}-{q}', 'MCP flexion change vs baseline'))}" for j, q in sens
+    )
+    sens_paper = ", ".join(cell(paper(f"sens-{j}-{q}", "MCP flexion change vs baseline")) for j, q in sens)
+    fig5_model = ", ".join(f"{j} {_signed(model('fig5-no-passive', f'net change {j}'))}" for j in JOINTS)
+    fig5_paper = ", ".join(_signed(paper("fig5-no-passive", f"net change {j}"), 0) for j in JOINTS)
+    lines = [
+        f"- **Fig. 6**: DIP {fig6['DIP']:.1f} / PIP {fig6['PIP']:.1f} / MCP {fig6['MCP']:.1f} deg at "
+        f"{model('fig6-passive', 'time at stop'):.3f} s (paper {cell(p6['DIP'])} / {cell(p6['PIP'])} / "
+        f"{cell(p6['MCP'])} at {cell(paper('fig6-passive', 'time at stop'))} s); DIP and PIP faster than MCP; "
+        f"all three start within {spread * 1e3:.0f} ms.",
+        f"- **Fig. 7**: final angles within {math.ceil(max(fig7))} deg of Fig. 6's, DIP and PIP slower; stop at "
+        f"{model('fig7-no-proximal-pulleys', 'time at stop'):.3f} s (paper "
+        f"{cell(paper('fig7-no-proximal-pulleys', 'time at stop'))} s).",
+        f"- **Sensitivity** (% change of MCP flexion): {sens_model} (paper, in the same order: {sens_paper}).",
+        f"- **Fig. 5**: net changes {fig5_model} deg at {model('fig5-no-passive', 'time at stop'):.3f} s (paper "
+        f"{fig5_paper} deg at {cell(paper('fig5-no-passive', 'time at stop'))} s).",
+        "",
+        "Outside tolerance:",
+        "",
+    ]
+    for r in rows:
+        if not r["pass"]:
+            note = f"; {r['note']}" if r["note"] else ""
+            lines.append(
+                f"- {r['scenario']}, {r['quantity']}: {cell(r['model'])} against the paper's {cell(r['paper'])}"
+                f"{'' if r['unit'] in ('joint', 'bool') else ' ' + r['unit']}{note}"
+            )
+    return "\n".join(lines) + "\n"
+
+
+CALIBRATIONS = ROOT / "docs" / "reproduction" / "calibrations.json"
+READINGS = ("relative, paper", "relative, damping", "own, paper", "own, damping")
+"""The cases of docs/calibrations.py that calibrate under each reading of eq. (1) (static argument, sign)."""
+
+
+def _calibrations() -> dict:
+    return json.loads(CALIBRATIONS.read_text(encoding="utf-8"))
+
+
+def _arms_mm(case: dict) -> str:
+    a = case["arms_m"]
+    return (
+        f"{a['FDS']['MCP'] * 1e3:.2f} / {a['FDS']['PIP'] * 1e3:.2f}, "
+        f"{a['FDP']['MCP'] * 1e3:.2f} / {a['FDP']['PIP'] * 1e3:.2f} / {a['FDP']['DIP'] * 1e3:.2f}"
+    )
+
+
+def _at_stop(case: dict, scenario: str = "fig6-passive") -> str:
+    st = case["at_stop"][scenario]
+    c = st["change_deg"]
+    return f"t = {st['t']:.3f} s, MCP {c['MCP']:.1f} / PIP {c['PIP']:.1f} / DIP {c['DIP']:.1f} deg"
+
+
+def _passed(case: dict) -> str:
+    rows = case["rows"]
+    return f"{sum(r['pass'] for r in rows)} of {len(rows)}"
+
+
+def _failures(case: dict) -> str:
+    failed = [r for r in case["rows"] if not r["pass"]]
+    unit = {"bool": "", "1": "", "": ""}
+    return (
+        "; ".join(
+            f"{r['scenario']} {r['quantity']}: {cell(r['model'])} {unit.get(r['unit'], r['unit'])}".rstrip()
+            for r in failed
+        )
+        or "none"
+    )
+
+
+def calibration_readings() -> str:
+    """The calibration under each reading of eq. (1), and what each predicts (docs/REPRODUCTION.md)."""
+    cal = _calibrations()
+    lines = [
+        "From docs/reproduction/calibrations.json (`python docs/calibrations.py`):",
+        "",
+        "| reading | calibrated arms FDS MCP/PIP, FDP MCP/PIP/DIP [mm] | Fig. 6 at stop | "
+        "length-drive rows passed with these arms |",
+        "|---|---|---|---|",
+    ]
+    for name in READINGS:
+        label = f"**{name} (default)**" if name == READINGS[0] else name
+        case = cal[name]
+        lines.append(f"| {label} | {_arms_mm(case)} | {_at_stop(case)} | {_passed(case)} |")
+    own = [cal[n]["at_stop"]["fig6-passive"]["change_deg"] for n in READINGS if n.startswith("own")]
+    too_much = [c["MCP"] - PAPER_FIG6["MCP"] for c in own]
+    too_little = [PAPER_FIG6["DIP"] - c["DIP"] for c in own]
+    bound = sorted({k for n in READINGS if n.startswith("own") for k in cal[n]["at_bound"]})
+    lines += [
+        "",
+        f"Under `own` the MCP flexes {min(too_much):.0f}-{max(too_much):.0f} deg more than the paper's "
+        f"{PAPER_FIG6['MCP']:g} and the DIP {min(too_little):.0f}-{max(too_little):.0f} deg less than its "
+        f"{PAPER_FIG6['DIP']:g}, with {', '.join(bound)} at a literature bound.",
+        "",
+        "Rows outside tolerance, per reading, with its own calibrated arms:",
+        "",
+        *(f"- {name}: {_failures(cal[name])}" for name in READINGS),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def calibration_result() -> str:
+    """What the packaged calibration gives at the Fig. 6 stop (docs/REPRODUCTION.md)."""
+    case = _calibrations()[READINGS[0]]
+    return f"Result ({case['nfev']} simulations of Fig. 6): {_at_stop(case)}.\n"
+
+
+def calibration_alternatives() -> str:
+    """The order-constrained fit and the Fig. 5 + Fig. 6 fit (docs/REPRODUCTION.md)."""
+    cal = _calibrations()
+    ordered, both = cal["ordered"], cal["fig5 and fig6"]
+    holds = ", ".join(f"{o} {'holds' if ok else 'VIOLATED'}" for o, ok in ordered["order_constraints"].items())
+    return (
+        "\n".join(
+            [
+                f"- **With the order constraint** (`--order 'FDP.PIP>FDS.PIP'`): arms {_arms_mm(ordered)} mm"
+                f" ({', '.join(ordered['at_bound']) or 'none'} at a bound; {holds}); Fig. 6 {_at_stop(ordered)}; "
+                f"{_passed(ordered)} length-drive rows pass (outside tolerance: {_failures(ordered)}).",
+                f"- **Fitted to Fig. 5 and Fig. 6** (`--fit fig6-passive fig5-no-passive --start-from-params`): arms "
+                f"{_arms_mm(both)} mm; Fig. 6 {_at_stop(both)}; Fig. 5 {_at_stop(both, 'fig5-no-passive')}; "
+                f"{_passed(both)} length-drive rows pass (outside tolerance: {_failures(both)}).",
+                f"- **The packaged fit** (Fig. 6 only): {_passed(cal[READINGS[0]])} (outside tolerance: "
+                f"{_failures(cal[READINGS[0]])}).",
+            ]
+        )
+        + "\n"
+    )
+
+
+POPULATION = ROOT / "docs" / "population" / "population.json"
+
+
+def _population() -> dict:
+    return json.loads(POPULATION.read_text(encoding="utf-8"))
+
+
+def population_changes() -> str:
+    """The spread of the net joint changes and stop times of the recorded population (docs/POPULATION.md)."""
+    pop = _population()
+    st, nominal = pop["stats"], pop["nominal"]
+    failed = "no failed run" if st["failed"] == 0 else f"{st['failed']} failed runs"
+    lines = [
+        f"From docs/population/population.json (`python docs/population.py`; n = {st['n']}, seed {pop['seed']}, "
+        f"{failed}). Net change from the initial posture at the stop, deg:",
+        "",
+        "| joint | mean | SD | 5 % | median | 95 % | min | max | nominal finger |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for j in JOINTS:
+        s = st[j]
+        cells = " | ".join(f"{s[k]:.2f}" for k in ("mean", "sd", "p5", "median", "p95", "min", "max"))
+        lines.append(f"| {j} | {cells} | {nominal['change_deg'][j]:.2f} |")
+    t = st["t_stop"]
+    lines += [
+        "",
+        f"Stop time: {t['mean']:.3f} s mean, SD {t['sd']:.3f} s, 5-95 % {t['p5']:.3f}-{t['p95']:.3f} s, "
+        f"range {t['min']:.3f}-{t['max']:.3f} s (nominal {nominal['t_stop']:.3f} s).",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def population_reading() -> str:
+    """Which joint stopped the runs and the 90 % ranges of the others, in words (docs/POPULATION.md)."""
+    st = _population()["stats"]
+    ran = st["n"] - st["failed"]
+    stopper = max(st["stopped_by"], key=st["stopped_by"].get)
+    count = st["stopped_by"][stopper]
+    who = f"In all {ran} fingers" if count == ran else f"In {count} of {ran} fingers"
+    others = [j for j in JOINTS if j != stopper]
+    width = {j: st[j]["p95"] - st[j]["p5"] for j in others}
+    share = {j: 100 * width[j] / st[j]["mean"] for j in others}
+    a, b = others
+    return (
+        f"- **{stopper}.** {who} the {stopper} reached the stop angle first, so the stop rule fixes its net "
+        f"change. Its spread (SD {st[stopper]['sd']:.2f} deg) is only where the 1 ms output sampling catches "
+        f"the crossing.\n"
+        f"- **{a} and {b}.** These are the informative spreads. The 90 % range (5 % to 95 %) is {width[a]:.1f} deg "
+        f"for the {a} and {width[b]:.1f} deg for the {b}, {share[a]:.0f} % and {share[b]:.0f} % of their mean net "
+        f"changes. Every finger flexes all three joints, the paper's main finding.\n"
+    )
+
+
+def _sampled_label(key: str) -> str:
+    part = key.split(".")
+    return f"{part[1]} damping B" if part[0] == "passive" else f"{part[1]} length"
+
+
+def population_correlation() -> str:
+    """Pearson r of each sampled quantity with the net changes, strongest first (docs/POPULATION.md)."""
+    st = _population()["stats"]
+    joints = [j for j in JOINTS if j != max(st["stopped_by"], key=st["stopped_by"].get)]
+    corr = sorted(st["correlation"].items(), key=lambda kv: -max(abs(kv[1][j]) for j in joints))
+    lines = [f"| sampled | {' | '.join(joints)} |", "| --- |" + " --- |" * len(joints)]
+    lines += [f"| {_sampled_label(k)} | {' | '.join(f'{r[j]:+.2f}' for j in joints)} |" for k, r in corr]
+    return "\n".join(lines) + "\n"
 
 
 def reproduction_time() -> str:
@@ -345,7 +568,8 @@ def step_breakdown() -> str:
 
 def fmu_cost_table() -> str:
     """The FMU rows of the committed benchmark run (docs/FMU.md)."""
-    fmu = json.loads(BENCHMARKS.read_text(encoding="utf-8"))["fmu"]
+    bench = json.loads(BENCHMARKS.read_text(encoding="utf-8"))
+    fmu, targets, machine = bench["fmu"], bench["targets"], bench["machine"]
     labels = {
         "finger": "as built (symbolic, adaptive steps, Newton 1e-5, moment-arm ropes)",
         "finger_excitation": "as built, driven by its muscles (`drive = excitation`, both excitations 0.03)",
@@ -353,8 +577,11 @@ def fmu_cost_table() -> str:
         "finger_library_numerics": "library numerics (Python user functions, fixed 0.1 ms steps, reeving ropes)",
         "empty": "empty FMU with the same inputs and outputs",
     }
+    steps = round(fmu["simulated_s"] / fmu["communication_step_s"])
     lines = [
-        "From docs/performance/benchmarks.json (`python benchmarks/run.py --out docs/performance/benchmarks.json`):",
+        f"From docs/performance/benchmarks.json (`python benchmarks/run.py --out docs/performance/benchmarks.json`): "
+        f"{steps} communication steps of {fmu['communication_step_s'] * 1e3:g} ms from t = 0 under fmpy, FMI 2, "
+        f"each FMU in its own process, best of {fmu['repeat']}, on a {machine['cpus']}-core machine:",
         "",
         "| FMU | doStep only | with inputs set and all outputs read |",
         "|---|---|---|",
@@ -365,6 +592,13 @@ def fmu_cost_table() -> str:
             f"| {label} | {d['us_per_step']:.0f} µs, real-time factor {d['real_time_factor']:.1f} | "
             f"{io['us_per_step']:.0f} µs, {io['real_time_factor']:.1f} |"
         )
+    rtf, rtf_io = targets["fmu_real_time_factor"], targets["fmu_real_time_factor_with_io"]
+    lines += [
+        "",
+        f"Targets (docs/PERFORMANCE.md): a real-time factor {rtf['target']} for doStep alone "
+        f"({'met' if rtf['met'] else 'not met'} in this run) and {rtf_io['target']} with the inputs and outputs "
+        f"({'met' if rtf_io['met'] else 'not met'}).",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -378,7 +612,14 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "reference-agreement": reference_agreement_table,
     "reproduction-table": reproduction_table,
     "reproduction-count": reproduction_count,
+    "reproduction-results": reproduction_results,
+    "calibration-readings": calibration_readings,
+    "calibration-result": calibration_result,
+    "calibration-alternatives": calibration_alternatives,
     "reproduction-time": reproduction_time,
+    "population-changes": population_changes,
+    "population-reading": population_reading,
+    "population-correlation": population_correlation,
     "fmu-variables": fmu_variables_table,
     "signals": signal_table_markdown,
 }

@@ -27,6 +27,8 @@ LENGTH_SD = {"proximal": 0.003, "middle": 0.002, "distal": 0.001}
 DAMPING_SD = {"DIP": 0.0008, "PIP": 0.0013, "MCP": 0.0023}
 """Table 2 of the paper: SD of the damping B [N m s/rad]."""
 TRUNCATE_SD = 3.0
+USER_FUNCTIONS = "symbolic"
+"""The user functions the fingers run with (the same trajectories as the Python reference within 1e-6 deg)."""
 
 
 @dataclass
@@ -102,7 +104,7 @@ def run(
     n: int = 300,
     seed: int = 2002,
     workers: int = 1,
-    user_functions: str = "symbolic",
+    user_functions: str = USER_FUNCTIONS,
     out: str | Path | None = None,
     show: bool = False,
     progress: bool = False,

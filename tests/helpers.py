@@ -65,3 +65,9 @@ def assert_documented(name: str, *texts: str) -> None:
     page = doc_text(name)
     missing = [t for t in texts if " ".join(t.split()) not in page]
     assert not missing, f"docs/{name} no longer says what was measured; it should say: {missing}"
+
+
+def sci(value: float, digits: int = 1) -> str:
+    """``value`` in the docs' short scientific notation: 3e-4, 1.8e-3 (``digits`` significant digits)."""
+    mantissa, exponent = f"{value:.{digits - 1}e}".split("e")
+    return f"{mantissa}e{int(exponent)}"

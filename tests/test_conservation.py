@@ -7,14 +7,14 @@
 - The Fig. 6 run: once a rope is taut its excursion is the prescribed shortening minus the slack, up to
   the rope's elastic stretch, which is negligible (an "inelastic" rope).
 
-Measured numbers are printed (run with -s) and collected in docs/VERIFICATION.md.
+Measured numbers are printed (run with -s) and asserted as docs/VERIFICATION.md types them.
 """
 
 import exudyn as exu
 import numpy as np
 import pytest
 import reference
-from helpers import PAPER_TENDONS
+from helpers import PAPER_TENDONS, assert_documented, sci
 
 import exufinger as ef
 from exufinger.model import passive
@@ -22,9 +22,9 @@ from exufinger.model.kinematics import segment_poses, to_world
 from exufinger.params import SEGMENTS
 
 CONSERVATION_TOLERANCE = 1e-3
-"""Relative drift of kinetic + strain energy allowed with step 1e-5 s and spectral radius 1 (measured 1.5e-4)."""
+"""Relative drift of kinetic + strain energy allowed with step 1e-5 s and spectral radius 1."""
 BALANCE_TOLERANCE = 1e-3
-"""Work-balance residual allowed, relative to the rope work, at the default step (measured <= 4e-4)."""
+"""Work-balance residual allowed, relative to the rope work, at the default step."""
 
 
 def kinetic_energy(model: ef.FingerModel) -> float:
@@ -89,6 +89,10 @@ def test_energy_conserved_without_passive_torque_and_rope_damping():
     )
     assert V.max() > 0.2 * E[0]  # the ropes did store a large part of the energy
     assert drift < CONSERVATION_TOLERANCE
+    assert_documented(
+        "VERIFICATION.md",
+        f"max drift {sci(drift, 3)} of E0 = {sci(E[0], 3)} J; the ropes held up to {100 * V.max() / E[0]:.0f} % of E0",
+    )
 
 
 def work_balance(name: str, t_end: float) -> dict[str, float]:
@@ -160,7 +164,16 @@ def test_rope_work_equals_kinetic_plus_passive_energy(name, t_end):
     assert b["rope_work"] > 0
     if name == "fig6-passive":
         assert b["damping_work"] < 0 < -b["passive_work"]
+        work = (
+            f"rope work on the finger int -F dL/dt dt = {sci(b['rope_work'], 6)} J against kinetic energy "
+            f"{sci(b['kinetic_change'], 4)} J + energy taken by the passive torques {sci(-b['passive_work'], 6)} J "
+            f"(static part {sci(-b['static_work'], 6)}, damping {sci(-b['damping_work'], 6)}, delayed-stiffness "
+            f"term {sci(-b['history_work'], 6)}"
+        )
+    else:
+        work = f"rope work {sci(b['rope_work'], 6)} J = kinetic energy {sci(b['kinetic_change'], 6)} J"
     assert rel < BALANCE_TOLERANCE
+    assert_documented("VERIFICATION.md", work, f"residual {sci(b['residual'], 3)} J = {sci(rel, 2)} of the rope work")
 
 
 def test_fig6_excursion_is_shortening_minus_slack(run_cache):
@@ -174,6 +187,7 @@ def test_fig6_excursion_is_shortening_minus_slack(run_cache):
         slack = p.tendon.get(tn).slack
         excursion, shortening = r[f"excursion_{tn}"], r[f"shortening_{tn}"]
         tension, length = r[f"tension_{tn}"], r[f"path_length_{tn}"]
+        budget = p.tendon.get(tn).speed * r.t_stop - slack
         stretch = np.maximum(tension, 0.0) * length / p.rope.axial_stiffness
         taut = tension > 1e-3
         first = int(np.argmax(taut))
@@ -183,10 +197,19 @@ def test_fig6_excursion_is_shortening_minus_slack(run_cache):
         print(
             f"\nfig6 {tn}: taut from t = {r.time[first] * 1e3:.0f} ms; excursion at the stop "
             f"{excursion[-1] * 1e3:.3f} mm = speed x t - slack "
-            f"{(p.tendon.get(tn).speed * r.t_stop - slack) * 1e3:.3f} mm - stretch {stretch[-1] * 1e6:.2f} um; "
+            f"{budget * 1e3:.3f} mm - stretch {stretch[-1] * 1e6:.2f} um; "
             f"max |gap| from 20 ms after take-up {np.abs(gap[settled:]).max() * 1e6:.3f} um"
         )
         assert np.abs(gap[settled:]).max() < 0.5e-6
         assert stretch.max() < 0.01 * excursion[-1]
         assert np.all(excursion[:first] >= shortening[:first] - slack - 1e-7)
         assert shortening[-1] == pytest.approx(p.tendon.get(tn).speed * r.t_stop, rel=1e-9)
+        assert_documented(
+            "VERIFICATION.md",
+            f"| {tn} | {r.time[first] * 1e3:.0f} ms | {excursion[-1] * 1e3:.3f} mm | {budget * 1e3:.3f} mm | "
+            f"{stretch[-1] * 1e6:.2f} um | {np.abs(gap[settled:]).max() * 1e6:.3f} um |",
+        )
+        if tn == "FDS":
+            assert_documented(
+                "VERIFICATION.md", f"slack until {r.time[first] * 1e3:.0f} ms of the {r.t_stop * 1e3:.0f} ms run"
+            )

@@ -2,9 +2,9 @@
 results (stop time and net joint changes, interpolated at the stop-angle crossing) by less than
 2 ms / 0.2 deg.
 
-Measured numbers are printed (run with -s) and collected in docs/VERIFICATION.md, with the defaults
-that would pass where the packaged ones do not. To check candidate defaults, set
-EXUFINGER_VERIFY_SET="KEY=VALUE ..." (applied to every run, e.g. "rope.axial_damping=600").
+Measured numbers are printed (run with -s) and asserted as docs/VERIFICATION.md types them. To check candidate
+defaults, set EXUFINGER_VERIFY_SET="KEY=VALUE ..." (applied to every run, e.g. "rope.axial_damping=200"; the
+page's numbers are then not compared).
 """
 
 import copy
@@ -14,6 +14,7 @@ import os
 import numpy as np
 import pytest
 import reference
+from helpers import assert_documented
 
 import exufinger as ef
 from exufinger.params import parse_overrides, with_overrides
@@ -32,6 +33,12 @@ VARIANTS = {
     "step/2": lambda p: {"simulation.step": p.simulation.step / 2},
     "EAx10": lambda p: {"rope.axial_stiffness": 10 * p.rope.axial_stiffness},
 }
+
+
+def documented(*texts: str) -> None:
+    """``texts`` are in docs/VERIFICATION.md, as measured with the packaged defaults (not for candidates)."""
+    if not CANDIDATE:
+        assert_documented("VERIFICATION.md", *texts)
 
 
 def stop_state(time, angles_deg, sim) -> tuple[float, np.ndarray]:
@@ -87,6 +94,16 @@ def test_results_converged(name, variant, baseline):
         f"{name}, {variant}: stop time changes by {dt * 1e3:+.2f} ms (tolerance {TIME_TOLERANCE * 1e3:g} ms), net "
         f"changes by {np.round(dc, 3)} deg (tolerance {ANGLE_TOLERANCE} deg); see docs/VERIFICATION.md"
     )
+    if variant == "step/2":  # the same sentence for every scenario
+        documented(f"at the printed precision ({abs(dt) * 1e3:.3f} ms / {np.abs(dc).max():.3f} deg)")
+    else:
+        documented(f"| {name} | {dt * 1e3:+.3f} ms / {np.abs(dc).max():.3f} deg |")
+    if name == "fig5-no-passive":  # what `exufinger run fig5-no-passive` shows: the stop sample
+        ch = r0.change_deg()
+        documented(
+            f"stops at {r0.t_stop:.3f} s with the net changes MCP / PIP / DIP {ch['MCP']:.2f} / {ch['PIP']:.2f} / "
+            f"{ch['DIP']:+.2f} deg"
+        )
 
 
 def test_rope_limit_at_constant_damping_ratio():
@@ -114,3 +131,8 @@ def test_rope_limit_at_constant_damping_ratio():
         f"EA x10, DA fixed: {(t2 - t0) * 1e3:+.2f} ms, {np.round(c2 - c0, 3)} deg"
     )
     assert abs(t1 - t0) < TIME_TOLERANCE and np.abs(c1 - c0).max() < ANGLE_TOLERANCE
+    documented(
+        f"(stop {t0 * 1e3:.2f} ms)",
+        f"the same damping ratio, changes the run by {(t1 - t0) * 1e3:+.2f} ms / {np.abs(c1 - c0).max():.3f} deg",
+        f"EA x 10 with DA fixed by {(t2 - t0) * 1e3:+.2f} ms / {np.abs(c2 - c0).max():.3f} deg",
+    )

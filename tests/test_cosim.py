@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import PAPER_TENDONS
+from helpers import PAPER_TENDONS, assert_documented, sci
 
 import exufinger as ef
 from exufinger.cosim.engine import FingerCoSim
@@ -64,6 +64,14 @@ def test_input_ramp_and_internal_ramp_reproduce_the_library_run(library_run):
     for got in (by_input, by_both):
         assert np.abs(np.degrees(got - ref)).max() < 0.2
         assert np.abs(np.degrees(got[-1] - ref[-1])).max() < 1e-3
+    dev = np.abs(np.degrees(by_input - ref)).max(axis=1)  # per communication step, steps end at (k + 1) ms
+    worst = int(dev.argmax())
+    assert_documented(
+        "FMU.md",
+        f"deviates from the library run by up to {dev[worst]:.3f} deg at {worst + 1} ms, at most "
+        f"{dev[19:].max():.3f} deg from 20 ms on and {sci(dev[-1])} deg at 0.25 s",
+        f"half as input: {np.abs(np.degrees(by_both - ref)).max():.3f} deg",
+    )
 
 
 def test_length_reconstruction_is_continuous_and_exact_for_a_ramp():
@@ -166,12 +174,20 @@ def test_force_drive_settles_where_tendon_torques_balance_the_static_passive_tor
     theta = joint_angles(cosim)
     assert math.degrees(theta[1]) - params.initial.PIP_deg > 10
     # constant moment arms (all sheaves present): each joint sees sum(T * r) from the tendons crossing it
+    shares = {}
     for i, j in enumerate(ef.JOINTS):
         tendon_torque = sum(f * params.tendon.get(t).moment_arm.get(j, 0.0) for t, f in forces.items())
         arg = theta[i] - (theta[i - 1] if i > 0 else 0.0)  # the default 'relative' reading
         residual = tendon_torque + static_torque(params.passive, j, arg)
         assert abs(residual) < 0.01 * tendon_torque, (j, residual, tendon_torque)
         assert out[f"torque_passive_{j}"] == pytest.approx(-tendon_torque, rel=0.01)
+        shares[j] = 100 * abs(residual) / tendon_torque
+    largest = max(shares, key=shares.get)
+    assert_documented(
+        "FMU.md",
+        f"(residual below {math.ceil(shares[largest] * 10) / 10:.1f} %, "
+        f"largest {shares[largest]:.2f} % at the {largest},",
+    )
 
 
 def test_force_drive_ignores_negative_commands():

@@ -11,7 +11,7 @@ import pytest
 from fmi_slave import DT, VERSIONS, Slave, packed_params, repack
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
-from helpers import PAPER_TENDONS, angles_deg
+from helpers import PAPER_TENDONS, angles_deg, assert_documented, sci
 from hosts import ecos_executable, read_ecos_csv, run_ecos
 
 import exufinger as ef
@@ -168,9 +168,17 @@ def test_fig6_ramp_input_matches_the_library_run(fmus, fig6, fmi):
         start_values={**NO_RAMP, "stop_at_angle": False},
     )
     np.testing.assert_allclose(r["time"], fig6.time, atol=1e-12)
-    deviation = np.abs(fmpy_angles_deg(r) - angles_deg(fig6)).max()
-    assert deviation < 0.2, deviation
+    deviation = np.abs(fmpy_angles_deg(r) - angles_deg(fig6))
+    assert deviation.max() < 0.2, deviation.max()
     assert math.degrees(r["theta_PIP"][-1] - r["theta_PIP"][0]) > 30  # the whole Fig. 6 flexion
+    worst_sample, worst_joint = np.unravel_index(deviation.argmax(), deviation.shape)
+    after = {t: deviation[r["time"] >= t - 1e-9].max() for t in (0.02, 0.1, 0.3)}
+    assert_documented(
+        "FMU.md",
+        f"by at most {deviation.max():.3f} deg ({ef.JOINTS[worst_joint]}, at {r['time'][worst_sample] * 1e3:.0f} ms;",
+        f"from 20 ms on at most {after[0.02]:.3f} deg, from 0.1 s on {after[0.1]:.3f} deg, from 0.3 s on "
+        f"{sci(after[0.3], 2)} deg, and {sci(deviation[-1].max(), 2)} deg at the stop",
+    )
 
 
 @pytest.mark.parametrize("fmi", VERSIONS)
@@ -178,7 +186,13 @@ def test_default_experiment_is_fig6_and_ends_at_its_stop_rule(fmus, fig6, fmi):
     r = simulate_fmu(str(fmus[fmi]), output_interval=DT)
     time, first = np.unique(r["time"], return_index=True)  # FMI 2: fmpy samples the last point twice
     np.testing.assert_allclose(time, fig6.time, atol=1e-12)
-    assert np.abs(fmpy_angles_deg(r[first]) - angles_deg(fig6)).max() < 0.2
+    deviation = np.abs(fmpy_angles_deg(r[first]) - angles_deg(fig6)).max()
+    assert deviation < 0.2
+    assert_documented(
+        "FMU.md",
+        f"matches the library run to {sci(deviation, 3)} deg",
+        f"ends on the same sample ({fig6.t_stop:.3f} s)",
+    )
 
 
 def library_force_run(params, forces, n):
@@ -202,9 +216,10 @@ def test_force_drive_reaches_the_posture_of_the_library_force_run(fmus):
     rows = slave.advance(n)
     slave.close()
     assert np.abs(np.degrees(rows[-1, :3]) - same_numerics).max() < 1e-6
-    # the FMU's numerics (adaptive steps, symbolic, Newton 1e-5, moment-arm ropes) against the library's:
-    # 6.1e-6 deg measured
-    assert np.abs(np.degrees(rows[-1, :3]) - library).max() < 1e-4
+    # the FMU's numerics (adaptive steps, symbolic, Newton 1e-5, moment-arm ropes) against the library's
+    apart = np.abs(np.degrees(rows[-1, :3]) - library).max()
+    assert apart < 1e-4
+    assert_documented("FMU.md", f"within {sci(apart, 2)} deg of one with the library's numerics")
     assert library[1] - ef.default_params().initial.PIP_deg > 10
     np.testing.assert_allclose(rows[-1, 3:], [forces["FDS"], forces["FDP"]], rtol=1e-2)
 
@@ -337,6 +352,20 @@ def test_closed_loop_ssp_reaches_the_target_in_fmpy_and_ecos(tmp_path):
         assert np.degrees(r["theta_PIP"][0]) < target - 30  # it started far away
         assert np.degrees(r["theta_PIP"].max()) < target + 2  # and did not overshoot much
     assert abs(summary["final_PIP_deg"]["fmpy"] - summary["final_PIP_deg"]["ecos"]) < 0.2
+    fmpy, ecos = (summary["results"][m] for m in ("fmpy", "ecos"))
+    np.testing.assert_allclose(fmpy["time"], ecos["time"], atol=1e-9)
+    t, apart = fmpy["time"], np.degrees(np.abs(fmpy["theta_PIP"] - ecos["theta_PIP"]))
+    at_5ms = int(np.argmin(np.abs(t - 5e-3)))
+    close = t[np.flatnonzero(apart >= 1.0)[-1] + 1]  # from here on they stay within 1 deg
+    assert_documented(
+        "FMU.md",
+        f"final PIP {summary['final_PIP_deg']['fmpy']:.2f} deg in fmpy.ssp and "
+        f"{summary['final_PIP_deg']['ecos']:.2f} deg in ecos",
+        f"the fmpy.ssp finger is at {np.degrees(fmpy['theta_PIP'][at_5ms]):.1f} deg PIP after 5 ms, the ecos one at "
+        f"{np.degrees(ecos['theta_PIP'][at_5ms]):.1f} deg",
+        f"differ by up to {apart.max():.1f} deg around {t[apart.argmax()] * 1e3:.0f} ms, by less than 1 deg from "
+        f"{close:.2f} s on, and by {apart[-1]:.2f} deg at the end",
+    )
 
 
 def _example(name):
@@ -352,10 +381,16 @@ def test_the_fes_loop_tracks_the_pip_trajectory_in_fmpy_and_ecos(tmp_path):
     summary = fes_loop.run(tmp_path)
     assert validate_fmu(str(tmp_path / "controller.fmu")) == [] and summary["figure"].is_file()
     for master, errors in summary["tracking"].items():
-        assert errors["rms_deg"] < 1.5 and errors["max_deg"] < 5.0, (master, errors)  # measured 0.58 and 1.73
+        assert errors["rms_deg"] < 1.5 and errors["max_deg"] < 5.0, (master, errors)
         assert errors["settled_max_deg"] < 0.05, (master, errors)  # the integral removes the offset
         lo, hi = errors["excitation_range"]
         assert 0.0 <= lo and hi <= 1.0
+        assert_documented(
+            "FMU.md",
+            f"RMS tracking error {errors['rms_deg']:.2f} deg, largest {errors['max_deg']:.2f} deg (while moving), "
+            f"at most {math.ceil(errors['settled_max_deg'] * 1e3) / 1e3:.3f} deg once settled",
+            f"({lo:.2g} to {hi:.2g} in this run)",
+        )
     fmpy, ecos = (summary["results"][m] for m in ("fmpy", "ecos"))
     assert np.abs(fmpy["theta_PIP"] - ecos["theta_PIP"]).max() < 1e-9  # the same steps in both masters
 

@@ -2,8 +2,9 @@
 nothing but the JSON of `exufinger params SCENARIO --json`); the reference's own equations against
 kinematics; the model's moment arms against the reference and the literature.
 
-Measured numbers are printed (run with -s) and collected in docs/VERIFICATION.md. To check candidate
-defaults, set EXUFINGER_VERIFY_SET="KEY=VALUE ..." (applied to every exported scenario).
+Measured numbers are printed (run with -s) and asserted as docs/VERIFICATION.md types them. To check
+candidate defaults, set EXUFINGER_VERIFY_SET="KEY=VALUE ..." (applied to every exported scenario; the page's
+numbers are then not compared).
 """
 
 import json
@@ -14,18 +15,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 import reference
-from helpers import PAPER_TENDONS
+from helpers import PAPER_TENDONS, assert_documented, sci
 
 import exufinger as ef
 from exufinger.params import from_dict
 from exufinger.simulation import scenarios
 
 CANDIDATE = os.environ.get("EXUFINGER_VERIFY_SET", "").split()
+"""Overrides applied to every export (none by default: the packaged defaults are verified)."""
 AGREEMENT = json.loads(
     (Path(__file__).resolve().parents[1] / "docs" / "verification" / "reference_agreement.json").read_text()
 )
 """The committed measurement of docs/verification/measure.py, which docs/VERIFICATION.md's table shows."""
-"""Overrides applied to every export (none by default: the packaged defaults are verified)."""
 
 FAST = ("fig6-passive", "fig5-no-passive", "fig7-no-proximal-pulleys")
 """Scenarios compared in the default (fast) run; the others are marked slow."""
@@ -34,6 +35,17 @@ TOLERANCE_DEG = 0.5
 """Largest joint-angle difference over the whole run [deg] allowed between Exudyn and the reference."""
 PASSIVE_TOLERANCE_DEG = 0.05
 """Tighter bound where passive torques are on (measured at most 0.002 deg; docs/VERIFICATION.md)."""
+
+
+def documented(*texts: str) -> None:
+    """``texts`` are in docs/VERIFICATION.md, as measured with the packaged defaults (not for candidates)."""
+    if not CANDIDATE:
+        assert_documented("VERIFICATION.md", *texts)
+
+
+def below(x: float, digits: int) -> str:
+    """``x`` to ``digits`` decimals, or "<5e-5" (for 4 digits) where that would print as zero."""
+    return f"{x:.{digits}f}" if x >= 0.5 * 10.0**-digits else f"<5e-{digits + 1}"
 
 
 def with_slow_marks(names):
@@ -108,12 +120,14 @@ def test_other_readings_and_symbolic_functions_agree_with_reference(overrides):
     print(f"\nfig6-passive {' '.join(overrides)}: max |reference - Exudyn| {worst:.5f} deg")
     assert ref.stop_reason == res.stop_reason
     assert worst < PASSIVE_TOLERANCE_DEG
+    documented(f"| fig6 with `{' '.join(overrides)}` | {worst:.5f} deg |")
 
 
 @pytest.mark.parametrize("name", ["fig6-passive", "fig7-no-proximal-pulleys"])
 def test_tensions_and_path_lengths_agree_with_reference(name, runs):
     ref, res = runs(name)
     n = min(len(ref.time), len(res.time))
+    lengths, tensions = [], []
     for t in PAPER_TENDONS:
         dl = np.abs(ref.path_length[t][:n] - res[f"path_length_{t}"][:n]).max()
         # after the rope has taken up its slack (the take-up itself is a 1 ms transient)
@@ -127,6 +141,12 @@ def test_tensions_and_path_lengths_agree_with_reference(name, runs):
         )
         assert dl < 2e-6
         assert df < 0.02 * res[f"tension_{t}"].max() + 1e-3
+        lengths.append(f"{dl * 1e6:.3f}")
+        tensions.append(below(df, 4))
+    documented(
+        f"| path length, {name} (FDS, FDP) | {', '.join(lengths)} um |",
+        f"| tension from 5 samples after the take-up, {name} (FDS, FDP) | {', '.join(tensions)} N |",
+    )
 
 
 def test_exudyn_converges_to_reference_as_step_halves(export, runs):
@@ -145,6 +165,10 @@ def test_exudyn_converges_to_reference_as_step_halves(export, runs):
         assert errors[1] < 0.6 * errors[0]
     else:
         assert errors[1] < 0.01
+    documented(
+        f"| fig5: Exudyn at the default step / at half of it, vs the reference | {below(errors[0], 4)} / "
+        f"{below(errors[1], 4)} deg |"
+    )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -173,8 +197,9 @@ def test_path_length_and_rate_match_exudyn_along_runs(export):
         stepper.finalize()
         assert math.degrees(model.joint_state()[0][1]) > 40  # the check covered a wide range of postures
     print(f"\npath length: max |reference - Exudyn| {worst_l:.2e} m, rate {worst_v:.2e} m/s")
-    assert worst_l < 1e-10
+    assert worst_l < 1e-10  # rounding error: the page says only that it is below this bound
     assert worst_v < 1e-7  # Exudyn's own velocity-level constraint drift is of this order
+    documented(f"| dL/dt vs Exudyn `VelocityLocal` at the same states | {sci(worst_v, 1)} m/s |")
 
 
 def test_length_gradient_includes_the_arcs(export):
@@ -234,6 +259,8 @@ def test_reference_is_converged_in_its_tolerances(export, runs):
     change = np.abs(ref.theta_deg[:n] - tight.theta_deg[:n]).max()
     print(f"\nreference fig5-no-passive, rtol 1e-8 -> 1e-10: max change {change:.1e} deg")
     assert change < 1e-4
+    assert change < 1e-5  # what the page says: the value itself is integrator noise and moves between machines
+    documented("instead of 1e-8, 1e-10 | below 1e-5 deg")
 
 
 def test_reference_conserves_energy():
@@ -273,6 +300,12 @@ def test_reference_conserves_energy():
     )
     assert E[:, 1].max() > 0.2 * E0  # the ropes were really stretched
     assert drift < 1e-6
+    assert drift < 1e-9  # the page's bound (the value itself moves between machines)
+    assert_documented(
+        "VERIFICATION.md",
+        f"drift below 1e-9 of E0 = {sci(E0, 3)} J (integrator noise), rope energy up to "
+        f"{100 * E[:, 1].max() / E0:.0f} % of E0",
+    )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -313,7 +346,7 @@ def test_moment_arms_with_all_pulleys_are_the_joint_radii():
 
 def test_calibrated_moment_arms_are_anatomical():
     """The packaged (calibrated) model stays inside the literature range of every arm (sources in
-    exufinger.studies.targets.LITERATURE)."""
+    exufinger.studies.targets.LITERATURE); its arms are the model column of docs/VERIFICATION.md's table."""
     from exufinger.studies.moment_arms import table
 
     check = table(ef.default_params())["check"]
@@ -321,6 +354,13 @@ def test_calibrated_moment_arms_are_anatomical():
         for joint, c in joints.items():
             print(f"\n{tendon} {joint}: {c['min_mm']:.2f}-{c['max_mm']:.2f} mm, bounds {c['bounds_mm']} mm")
             assert c["inside"], (tendon, joint, c)
+            arm = f"{c['min_mm']:.2f}" if f"{c['min_mm']:.2f}" == f"{c['max_mm']:.2f}" else arm_range(c)
+            assert_documented("VERIFICATION.md", f"| {tendon} {joint} | {arm} |")
+
+
+def arm_range(check: dict) -> str:
+    """A moment-arm range [mm] as `exufinger moment-arms` prints it."""
+    return f"{check['min_mm']:.2f}-{check['max_mm']:.2f}"
 
 
 def test_literature_table_covers_every_crossed_joint_with_the_published_ranges():
@@ -348,7 +388,9 @@ def test_literature_table_covers_every_crossed_joint_with_the_published_ranges()
 
 
 def test_moment_arms_command(tmp_path, capsys):
+    """`exufinger moment-arms` with and without a scenario; the bowstringing arms without pulleys."""
     from exufinger.cli.app import main
+    from exufinger.studies.moment_arms import table
 
     assert main(["moment-arms", "fig7-no-proximal-pulleys", "--json", "--out", str(tmp_path)]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -359,6 +401,13 @@ def test_moment_arms_command(tmp_path, capsys):
     assert pip.max() > 1e3 * ef.default_params().tendon["FDS"].moment_arm["PIP"] and np.ptp(pip) > 1.0
     c = out["check"]["FDS"]["PIP"]
     assert c["inside"] is (c["bounds_mm"][0] - 1e-6 <= c["min_mm"] and c["max_mm"] <= c["bounds_mm"][1] + 1e-6)
+    no_pulleys = table(ef.scenario_params("no-pulleys"))["check"]
+    assert_documented(
+        "VERIFICATION.md",
+        f"`exufinger moment-arms fig7-no-proximal-pulleys`: FDS PIP {arm_range(c)} mm, "
+        f"FDP PIP {arm_range(out['check']['FDP']['PIP'])} mm",
+        f"`exufinger moment-arms no-pulleys`: FDP MCP {arm_range(no_pulleys['FDP']['MCP'])} mm",
+    )
     png = tmp_path / "moment_arms_fig7-no-proximal-pulleys.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     saved = json.loads((tmp_path / "moment_arms_fig7-no-proximal-pulleys.json").read_text())

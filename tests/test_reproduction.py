@@ -69,3 +69,24 @@ def test_packaged_moment_arms_inside_literature_ranges():
             if tendon in p.tendon:  # (the paper preset has no extensor)
                 lo, hi = bounds(tendon, joint)
                 assert lo <= p.tendon[tendon].moment_arm[joint] <= hi, (preset, tendon, joint)
+
+
+def test_the_committed_record_is_what_the_model_gives(run_cache):
+    """docs/reproduction/reproduction.json, which the docs' generated blocks are made from, holds the rows, the
+    ambiguity study and the stimulation measures that the current model gives (as `exufinger reproduce` rounds
+    them): a change of the model that moves one fails here until the record is regenerated."""
+    from pathlib import Path
+
+    import exufinger as ef
+    from exufinger.studies.reproduce import PAPER_GROUPS, ambiguity_jobs, ambiguity_rows, stimulation_measures
+
+    record = json.loads((Path(__file__).resolve().parents[1] / "docs/reproduction/reproduction.json").read_text())
+    res = {n: run_cache(n) for group in PAPER_GROUPS for n in scenarios.names(group)}
+    rows = [r.to_json() for r in build_rows(res)]
+    assert rows == record["rows"], "regenerate: exufinger reproduce --out docs/reproduction"
+    amb = ambiguity_rows([ef.simulate(name, overrides=ov) for name, ov in ambiguity_jobs()])
+    assert amb == record["ambiguity"]
+    stim = {n: stimulation_measures(res[n]) for n in scenarios.names("stimulation")}
+    for name, measures in record["stimulation"].items():
+        for key, value in measures.items():
+            assert stim[name][key] == pytest.approx(value, rel=1e-9, abs=1e-12), (name, key)

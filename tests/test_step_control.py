@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import angles_deg, force_steps
+from helpers import angles_deg, assert_documented, force_steps
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -17,32 +17,53 @@ from exufinger.model.ropes import rope_model_problems
 from exufinger.simulation import scenarios
 
 ADAPTIVE = {"simulation.step_control": "adaptive"}
+SCENARIOS = scenarios.names("reproduction")
 
 
-@pytest.mark.parametrize("name", scenarios.names("reproduction"))
-def test_adaptive_steps_follow_the_fixed_step_run(name, run_cache):
-    fixed = run_cache(name)
-    adaptive = ef.simulate(name, overrides=ADAPTIVE)
-    # the stop rule fires on the same sample, and the joint angles agree on every sample
-    assert adaptive.stop_reason == fixed.stop_reason
-    np.testing.assert_array_equal(adaptive.time, fixed.time)
-    # measured: 0.019 deg for fig5-no-passive (rope take-up without passive damping), at most 0.0015 deg
-    # for the others, at simulation.step_tolerance = 1e-6 rad
-    assert np.abs(angles_deg(adaptive) - angles_deg(fixed)).max() < 0.05
-
-
-@pytest.mark.parametrize("name", scenarios.names("reproduction"))
-def test_fmu_numerics_follow_the_library_run(name, run_cache):
-    """All of exufinger.cosim.variables.FMU_NUMERICS (symbolic, adaptive, Newton 1e-5, moment-arm ropes, or the
-    reeving ropes where pulleys are removed) against the library's numerics."""
+def fmu_numerics(name: str) -> dict:
+    """All of exufinger.cosim.variables.FMU_NUMERICS (symbolic, adaptive, Newton 1e-5, moment-arm ropes), with the
+    reeving ropes where pulleys are removed."""
     numerics = dict(FMU_NUMERICS)
     if rope_model_problems(ef.scenario_params(name, overrides=numerics)):
         numerics["simulation.rope_model"] = "reeving"
-    library, fmu = run_cache(name), ef.simulate(name, overrides=numerics)
-    assert fmu.stop_reason == library.stop_reason
-    np.testing.assert_array_equal(fmu.time, library.time)
-    # measured: 0.018 deg for fig5-no-passive, at most 0.0034 deg for the others
-    assert np.abs(angles_deg(fmu) - angles_deg(library)).max() < 0.05
+    return numerics
+
+
+@pytest.fixture(scope="module")
+def adaptive_runs():
+    return {name: ef.simulate(name, overrides=ADAPTIVE) for name in SCENARIOS}
+
+
+@pytest.fixture(scope="module")
+def fmu_runs():
+    return {name: ef.simulate(name, overrides=fmu_numerics(name)) for name in SCENARIOS}
+
+
+def assert_follows(name: str, runs: dict, run_cache, what: str) -> None:
+    """``runs[name]`` stops on the library run's sample and its joint angles agree on every sample to 0.05 deg;
+    docs/VERIFICATION.md says (``what``) by how much on Fig. 5 and at most on the other scenarios."""
+    library = run_cache(name)
+    assert runs[name].stop_reason == library.stop_reason
+    np.testing.assert_array_equal(runs[name].time, library.time)
+    deviation = {n: np.abs(angles_deg(r) - angles_deg(run_cache(n))).max() for n, r in runs.items()}
+    assert deviation[name] < 0.05
+    others = max(d for n, d in deviation.items() if n != "fig5-no-passive")
+    assert_documented(
+        "VERIFICATION.md",
+        f"{what} within {deviation['fig5-no-passive']:.2g} deg on Fig. 5 and at most {others:.2g} deg on the others",
+    )
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_adaptive_steps_follow_the_fixed_step_run(name, adaptive_runs, run_cache):
+    """Adaptive steps (at simulation.step_tolerance = 1e-6 rad) against the fixed 0.1 ms steps."""
+    assert_follows(name, adaptive_runs, run_cache, "its joint angles")
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_fmu_numerics_follow_the_library_run(name, fmu_runs, run_cache):
+    """The FMU's numerics (fmu_numerics) against the library's."""
+    assert_follows(name, fmu_runs, run_cache, "the joint angles are")
 
 
 def chunked_steps(params, n_chunks, dt=1e-3):
@@ -184,7 +205,9 @@ def test_fmu_numerics_follow_force_steps():
 
     library, fmu = run(ef.default_params()), run(fmu_default_params())
     assert library[-1, 1] - library[99, 1] > 5  # the steps flexed the finger
-    assert np.abs(fmu - library).max() < 0.05  # measured 0.023 deg
+    deviation = np.abs(fmu - library).max()
+    assert deviation < 0.05
+    assert_documented("VERIFICATION.md", f"force drive are followed within {deviation:.2g} deg")
 
 
 def test_fmu_numerics_with_irregular_communication_steps(run_cache):

@@ -88,3 +88,43 @@ def test_the_command_line_prints_one_line_per_check(tmp_path):
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.strip().splitlines()
     assert len(lines) == 23 and "checks passed; report:" in lines[-1]
+
+
+def test_the_committed_record_is_what_validate_gives(report):
+    """docs/validation/validation.json (the source of the generated summary in docs/PARAMS.md) holds the checks a
+    fresh `exufinger validate` gives: a change of the model that moves one fails here until it is regenerated."""
+    from pathlib import Path
+
+    out, _ = report
+    fresh = json.loads((out / "validation.json").read_text())
+    committed = json.loads(
+        (Path(__file__).resolve().parents[1] / "docs/validation/validation.json").read_text(encoding="utf-8")
+    )
+    fresh.pop("elapsed_s"), committed.pop("elapsed_s")
+    assert fresh.keys() == committed.keys()
+    # the unrounded shares to 1e-9 (relative): the same model on another CPU may differ in the last bits
+    assert _close(fresh, committed), "regenerate: exufinger validate --out docs/validation"
+
+
+def _close(a, b) -> bool:
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_close(a[k], b[k]) for k in a)
+    if isinstance(a, list):
+        return isinstance(b, list) and len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, (int, float)):
+        return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+    return a == b
+
+
+def test_the_fds_pip_excursion_is_as_far_above_myohand_as_the_page_says(report):
+    """docs/PARAMS.md: 'both give FDS a PIP excursion 36 % above MyoHand's'."""
+    from helpers import assert_documented
+
+    _, checks = report
+    above = {
+        p: round(100 * (c.model / c.published - 1))
+        for p in ("paper", "physiological")
+        for c in [_check(checks, p, "FDS excursion over PIP 0-90 deg")]
+    }
+    assert len(set(above.values())) == 1, above
+    assert_documented("PARAMS.md", f"both give FDS a PIP excursion {above['paper']} % above MyoHand's")

@@ -20,6 +20,12 @@ from exufinger.simulation.files import OutputFolderError, ResultFolder, foreign_
 TIMEOUT = 120
 SWEEP = ["sweep", "fig5-no-passive", "--grid", "tendon.FDS.speed=0.03,0.034", "--workers", "1"]
 """A two-point sweep: about 1.2 s in all (the runs end after about 0.9 s, then the three files are written)."""
+LONG_RUN = [
+    "run", "no-pulleys-1x", "--set", "simulation.step=1e-5", "--set", "simulation.step_control=fixed",
+    "--set", "simulation.user_functions=python",
+]  # fmt: skip
+"""A run of 9 s or more (1.4 s of the finger in fixed 10 us steps, Python user functions): a signal sent in its
+first seconds lands during the integration on any machine."""
 
 
 def leftovers(parent: Path) -> list[str]:
@@ -254,7 +260,7 @@ def test_sweep_refuses_a_folder_with_other_files_before_running(tmp_path):
 
 
 def test_sigint_during_a_run_is_an_interrupt_not_a_solver_failure(tmp_path):
-    proc = start(["run", "no-pulleys-1x"], tmp_path)  # about 2 s of Python user functions
+    proc = start(LONG_RUN, tmp_path)
     time.sleep(1.2)
     os.killpg(proc.pid, signal.SIGINT)
     code, _, err = finish(proc)
@@ -262,7 +268,7 @@ def test_sigint_during_a_run_is_an_interrupt_not_a_solver_failure(tmp_path):
 
 
 def test_sigterm_during_a_run_ends_it_in_one_line(tmp_path):
-    proc = start(["run", "no-pulleys-1x", "--out", "o"], tmp_path)
+    proc = start([*LONG_RUN, "--out", "o"], tmp_path)
     time.sleep(1.2)
     proc.send_signal(signal.SIGTERM)
     code, _, err = finish(proc)
@@ -460,7 +466,7 @@ def test_two_signals_close_together_are_still_one_line(tmp_path, second):
     """Ctrl-C pressed twice (or Ctrl-C then kill) while the solver runs: one interrupt, never a solver
     failure or a traceback from the cleanup."""
     for delay in (0.6, 0.9):
-        proc = start(["run", "no-pulleys-1x", "--out", "r"], tmp_path)
+        proc = start([*LONG_RUN, "--out", "r"], tmp_path)
         time.sleep(delay)
         os.killpg(proc.pid, signal.SIGINT)
         time.sleep(0.0005)

@@ -1,0 +1,72 @@
+"""The population run docs/POPULATION.md reports: writes docs/population/population.json, from which
+docs/generate.py makes the page's tables.
+
+It is ``examples/population.py`` (``run(n=300, seed=2002)``) with its statistics, the nominal finger and the
+first fingers' designs and results recorded, so that tests/test_doc_numbers.py can check the record against the
+sampler and re-simulate recorded fingers.
+
+    python docs/population.py         # about 4 minutes as one process
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+import time
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "docs" / "population" / "population.json"
+N, SEED, KEPT = 300, 2002, 3
+"""Fingers, numpy seed, and how many of the first fingers the record keeps in full."""
+
+
+def example() -> ModuleType:
+    """examples/population.py as a module."""
+    spec = importlib.util.spec_from_file_location("population_example", ROOT / "examples" / "population.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def record(n: int = N, seed: int = SEED, workers: int = 1) -> dict[str, Any]:
+    """Run the population and return the record population.json holds."""
+    population = example()
+    res = population.run(n=n, seed=seed, workers=workers, progress=True)
+    joints = ("MCP", "PIP", "DIP")
+    return {
+        "n": n,
+        "seed": seed,
+        "scenario": "fig6-passive",
+        "user_functions": population.USER_FUNCTIONS,
+        "nominal": {"change_deg": res.nominal.change_deg(), "t_stop": res.nominal.t_stop},
+        "stats": res.stats,
+        "fingers": [
+            {
+                "index": i,
+                "design": res.design[i],
+                "change_deg": {j: row[f"change_{j}_deg"] for j in joints},
+                "t_stop": row["t_stop"],
+                "stop_reason": row["stop_reason"],
+            }
+            for i, row in enumerate(res.table.rows[:KEPT])
+        ],
+    }
+
+
+def main() -> int:
+    t0 = time.perf_counter()
+    rec = record()
+    from exufinger.simulation.files import write_atomic
+
+    write_atomic(OUT, json.dumps(rec, indent=2) + "\n")
+    print(f"wrote {OUT} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
