@@ -1,5 +1,5 @@
 """The calibrations docs/REPRODUCTION.md compares, and what each predicts: writes
-docs/reproduction/calibrations.json, from which docs/generate.py makes the page's calibration tables.
+docs/calibration/calibrations.json, from which docs/generate.py makes the page's calibration tables.
 
 Each case is one ``exufinger calibrate`` (the library function :func:`exufinger.studies.calibrate.calibrate`)
 with its overrides, followed by the length-drive rows of the reproduction (the ``reproduction`` scenario
@@ -23,7 +23,7 @@ from exufinger.simulation.runner import simulate
 from exufinger.studies.calibrate import FREE, calibrate, parse_order, with_arms
 from exufinger.studies.reproduce import build_rows
 
-OUT = Path(__file__).resolve().parent / "reproduction" / "calibrations.json"
+OUT = Path(__file__).resolve().parent / "calibration" / "calibrations.json"
 
 KINEMATIC_START = {
     ("FDS", "MCP"): 0.0135,

@@ -118,7 +118,7 @@ def reproduction_results() -> str:
     return "\n".join(lines) + "\n"
 
 
-CALIBRATIONS = ROOT / "docs" / "reproduction" / "calibrations.json"
+CALIBRATIONS = ROOT / "docs" / "calibration" / "calibrations.json"
 READINGS = ("relative, paper", "relative, damping", "own, paper", "own, damping")
 """The cases of docs/calibrations.py that calibrate under each reading of eq. (1) (static argument, sign)."""
 
@@ -162,7 +162,7 @@ def calibration_readings() -> str:
     """The calibration under each reading of eq. (1), and what each predicts (docs/REPRODUCTION.md)."""
     cal = _calibrations()
     lines = [
-        "From docs/reproduction/calibrations.json (`python docs/calibrations.py`):",
+        "From docs/calibration/calibrations.json (`python docs/calibrations.py`):",
         "",
         "| reading | calibrated arms FDS MCP/PIP, FDP MCP/PIP/DIP [mm] | Fig. 6 at stop | "
         "length-drive rows passed with these arms |",

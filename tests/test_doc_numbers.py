@@ -148,7 +148,7 @@ def test_the_relaxed_pip_of_the_stimulation_runs():
 
 
 # ----------------------------------------------------------------------------------------------
-# docs/reproduction/calibrations.json (python docs/calibrations.py), the source of the calibration blocks
+# docs/calibration/calibrations.json (python docs/calibrations.py), the source of the calibration blocks
 
 
 def _calibrations():

@@ -90,3 +90,21 @@ def test_the_committed_record_is_what_the_model_gives(run_cache):
     for name, measures in record["stimulation"].items():
         for key, value in measures.items():
             assert stim[name][key] == pytest.approx(value, rel=1e-9, abs=1e-12), (name, key)
+
+
+@pytest.mark.parametrize(
+    "folder, module",
+    [("docs/reproduction", "exufinger.studies.reproduce"), ("docs/validation", "exufinger.studies.validate")],
+)
+def test_the_committed_result_folders_are_ones_their_command_may_replace(folder, module):
+    """`exufinger reproduce --out docs/reproduction` and `exufinger validate --out docs/validation` (the
+    documented way to regenerate them) replace their folder as a whole and refuse one holding other files: the
+    committed folders hold only what the command writes."""
+    import importlib
+    from pathlib import Path
+
+    from exufinger.simulation.files import foreign_entries
+
+    mod = importlib.import_module(module)
+    patterns = getattr(mod, "OUTPUT_PATTERNS", None) or mod.OUTPUTS
+    assert foreign_entries(Path(__file__).resolve().parents[1] / folder, patterns) == []
