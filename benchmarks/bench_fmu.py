@@ -32,7 +32,7 @@ HERE = Path(__file__).resolve().parent
 FINGER_VARIANTS: dict[str, dict[str, Any] | None] = {
     "finger": None,
     "finger_reeving": {"simulation.rope_model": "reeving"},
-    "finger_library_numerics": {
+    "finger_reference_numerics": {
         "simulation.user_functions": "python",
         "simulation.step_control": "fixed",
         "simulation.newton_tolerance": 1e-8,
@@ -48,7 +48,7 @@ FINGER_VARIANTS: dict[str, dict[str, Any] | None] = {
 """Finger FMUs timed, as overrides of exufinger.cosim.variables.fmu_default_params: ``finger`` is the FMU as
 ``exufinger fmu build`` makes it (symbolic user functions, adaptive steps, Newton tolerance 1e-5,
 moment-arm ropes); ``finger_reeving`` the same with Exudyn's reeving systems (the FMU default before the
-moment-arm ropes); ``finger_library_numerics`` has the library's numerics (Python user functions, fixed
+moment-arm ropes); ``finger_reference_numerics`` has the reference numerics (Python user functions, fixed
 0.1 ms steps, Newton tolerance 1e-8, reeving systems); ``finger_symbolic_fixed`` only the symbolic
 user functions; ``finger_excitation`` is the FMU as built, driven by its muscles (drive = 'excitation', both
 excitations :data:`EXCITATION`: the muscles pull the finger to its joint ends within the 0.5 s)."""

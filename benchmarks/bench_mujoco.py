@@ -136,16 +136,15 @@ def run(export: Mapping[str, Any], timestep: float = 1e-4, sample: float = 1e-3)
 def compare(scenario: str = "fig6-passive", timestep: float = 1e-4, repeat: int = 3) -> dict[str, Any]:
     """MuJoCo at ``timestep`` against exufinger's reference run of ``scenario`` (largest joint-angle deviation
     [deg] on the common samples, stop times) and the cost per simulated second of each: MuJoCo's stepping loop,
-    and exufinger's whole ``simulate`` on its fast numerics (symbolic, moment-arm ropes, adaptive steps) and
-    on the defaults. Fastest of ``repeat``."""
+    and exufinger's whole ``simulate`` on the packaged defaults (the fast numerics) and on the reference
+    numerics. Fastest of ``repeat``."""
     import exufinger as ef
     from exufinger.model.routing import resolved_export
+    from exufinger.params import NUMERICS
 
     params = ef.scenario_params(scenario)
     export = resolved_export(params)
-    reference = ef.simulate(scenario)
-    fast = {"simulation.user_functions": "symbolic", "simulation.rope_model": "moment_arm",
-            "simulation.step_control": "adaptive"}  # fmt: skip
+    reference = ef.simulate(scenario, numerics="reference")
     peers = [run(export, timestep) for _ in range(repeat)]
     peer = min(peers, key=lambda r: r["wall_s"])
     n = min(len(peer["time"]), len(reference.time))
@@ -163,8 +162,8 @@ def compare(scenario: str = "fig6-passive", timestep: float = 1e-4, repeat: int 
         assert last is not None
         return min(walls) / last.t_stop, walls[0] / last.t_stop, last
 
-    fast_cost, fast_first, fast_run = cost(fast)
-    default_cost, _, _ = cost({})
+    fast_cost, fast_first, fast_run = cost({})
+    reference_cost, _, _ = cost(NUMERICS["reference"])
     m = min(len(fast_run.time), len(reference.time))
     fast_dev = float(
         max(np.abs(fast_run[f"theta_{j}_deg"][:m] - reference[f"theta_{j}_deg"][:m]).max() for j in JOINTS)
@@ -180,9 +179,9 @@ def compare(scenario: str = "fig6-passive", timestep: float = 1e-4, repeat: int 
         "exufinger_fast_cost_s_per_simulated_s": fast_cost,
         "exufinger_fast_first_run_cost_s_per_simulated_s": fast_first,
         "exufinger_fast_max_deviation_deg": fast_dev,
-        "exufinger_default_cost_s_per_simulated_s": default_cost,
+        "exufinger_reference_cost_s_per_simulated_s": reference_cost,
         "ratio_fast_to_mujoco": fast_cost / peer_cost,
-        "ratio_default_to_mujoco": default_cost / peer_cost,
+        "ratio_reference_to_mujoco": reference_cost / peer_cost,
     }
 
 

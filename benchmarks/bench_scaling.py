@@ -1,6 +1,7 @@
 """How the cost grows: with simulated time, with the size of a sweep, and with the workers of a sweep.
 
-:func:`scaling` measures, on the fast numerics (symbolic user functions, moment-arm ropes, adaptive steps):
+:func:`scaling` measures, on the packaged fast numerics (symbolic user functions, moment-arm ropes wherever
+the routing allows them, adaptive steps):
 
 - ``simulated_time``: one ``flex-extend`` run (force drive, physiological preset) to ``t_end`` of a quarter,
   a half and all of its 2.5 s: wall time, and wall time per simulated second;
@@ -19,12 +20,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-FAST = {
-    "simulation.user_functions": "symbolic",
-    "simulation.rope_model": "moment_arm",
-    "simulation.step_control": "adaptive",
-}
-"""The fast numerics of the scaling runs."""
+from exufinger.params import NUMERICS
+
+FAST = NUMERICS["fast"]
+"""The numerics of the scaling runs: the packaged fast ones (exufinger.params.NUMERICS)."""
 
 
 def _fastest(repeat: int, run: Any) -> float:

@@ -4,7 +4,10 @@ The variants step the same interval [0, t_stop of Fig. 6] with :class:`exufinger
 ``simulation.output_interval``, as :func:`exufinger.simulation.runner.run_model` does (recording excluded: it is
 the same for all):
 
-- ``python``: the defaults, eq. (1) and the drive as Python user functions (the readable reference);
+All variants have fixed steps of ``simulation.step`` and Newton tolerance 1e-8 (the reference numerics,
+exufinger.params.NUMERICS), so that a step is the same step in each:
+
+- ``python``: the reference numerics, eq. (1) and the drive as Python user functions (the readable reference);
 - ``symbolic``: ``simulation.user_functions = "symbolic"`` (exufinger.model.symbolic);
 - ``symbolic_moment_arm``: symbolic and ``simulation.rope_model = "moment_arm"`` (exufinger.model.ropes): the
   same model with the ropes' Exudyn element replaced, the FMU's choice; below the floor, which keeps the
@@ -25,12 +28,18 @@ from exudyn.itemInterface import ObjectConnectorTorsionalSpringDamper, VObjectCo
 
 import exufinger as ef
 from exufinger.model.passive import horner
+from exufinger.params import NUMERICS
 
+REFERENCE = NUMERICS["reference"]
 VARIANT_OVERRIDES: dict[str, dict[str, Any]] = {
-    "python": {"simulation.user_functions": "python"},
-    "symbolic": {"simulation.user_functions": "symbolic"},
-    "symbolic_moment_arm": {"simulation.user_functions": "symbolic", "simulation.rope_model": "moment_arm"},
-    "floor": {"simulation.user_functions": "symbolic", "passive.enabled": False},  # + add_linear_springs
+    "python": dict(REFERENCE),
+    "symbolic": {**REFERENCE, "simulation.user_functions": "symbolic"},
+    "symbolic_moment_arm": {
+        **REFERENCE,
+        "simulation.user_functions": "symbolic",
+        "simulation.rope_model": "moment_arm",
+    },
+    "floor": {**REFERENCE, "simulation.user_functions": "symbolic", "passive.enabled": False},  # + add_linear_springs
 }
 VARIANTS = tuple(VARIANT_OVERRIDES)
 
@@ -116,12 +125,14 @@ def step_cost(repeat: int = 5, t_span: float | None = None) -> dict[str, Any]:
 
 
 SIMULATE_VARIANTS = {
-    "python": {"simulation.user_functions": "python"},
-    "symbolic": {"simulation.user_functions": "symbolic"},
+    "python": dict(REFERENCE),
+    "symbolic": {**REFERENCE, "simulation.user_functions": "symbolic"},
+    "defaults": {},
     "fmu_numerics": None,
 }
-"""Variants of :func:`simulate_wall`: the library defaults, symbolic user functions, and the FMU's numerics
-(exufinger.cosim.variables.FMU_NUMERICS: symbolic, adaptive steps, Newton tolerance 1e-5, moment-arm ropes)."""
+"""Variants of :func:`simulate_wall`: the reference numerics, the same with symbolic user functions, the
+packaged defaults (the fast numerics) and the FMU's numerics (exufinger.cosim.variables.FMU_NUMERICS:
+symbolic, adaptive steps, Newton tolerance 1e-5, moment-arm ropes)."""
 
 
 def simulate_wall(repeat: int = 3) -> dict[str, Any]:

@@ -71,7 +71,7 @@ def reproduce_wall(repeat: int) -> dict[str, Any]:
     if importlib.util.find_spec("exufinger.studies.reproduce") is None:
         return {"skipped": "exufinger.studies.reproduce is not available"}
     out: dict[str, Any] = {}
-    for label, extra in (("defaults", []), ("symbolic", ["--set", "simulation.user_functions=symbolic"])):
+    for label, extra in (("defaults", []), ("reference", ["--numerics", "reference"])):
         walls, error = [], None
         for _ in range(repeat):
             with tempfile.TemporaryDirectory(prefix="exufinger-bench-reproduce-") as tmp:

@@ -5,7 +5,7 @@ Each case is one ``exufinger calibrate`` (the library function :func:`exufinger.
 with its overrides, followed by the length-drive rows of the reproduction (the ``reproduction`` scenario
 group, :func:`exufinger.studies.reproduce.build_rows`) with the arms it found.
 
-    python docs/calibrations.py       # about 10 minutes on 2 cores
+    python docs/calibrations.py       # under a minute
 """
 
 from __future__ import annotations

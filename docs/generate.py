@@ -418,11 +418,14 @@ def performance_figures() -> str:
         ("symbolic / floor", f"**{steps['ratio_symbolic_to_floor']:.2f}** (ratio of medians "
          f"{steps['ratio_symbolic_to_floor_of_medians']:.2f})", targets["step_cost_ratio_symbolic_to_floor"]["target"],
          met("step_cost_ratio_symbolic_to_floor")),
-        ("`simulate(\"fig6-passive\")`, Python / symbolic / FMU numerics",
-         " / ".join(f"{sim[k]['wall_s']:.2f} s" for k in ("python", "symbolic", "fmu_numerics"))
-         + f" (FMU numerics: {sim['fmu_numerics']['max_deviation_from_python_deg']:.1e} deg from Python)", "", ""),
-        ("`exufinger reproduce`, defaults / symbolic", f"**{rep['defaults']['wall_s']:.1f} s** / "
-         f"{rep['symbolic']['wall_s']:.1f} s", targets["reproduce_wall_s"]["target"] + " s", met("reproduce_wall_s")),
+        ("`simulate(\"fig6-passive\")`, reference numerics (Python) / the same with symbolic functions / "
+         "defaults (fast numerics) / FMU numerics",
+         " / ".join(f"{sim[k]['wall_s']:.2f} s" for k in ("python", "symbolic", "defaults", "fmu_numerics"))
+         + f" (defaults: {sim['defaults']['max_deviation_from_python_deg']:.1e} deg from the reference, FMU "
+         f"numerics: {sim['fmu_numerics']['max_deviation_from_python_deg']:.1e} deg)", "", ""),
+        ("`exufinger reproduce`, defaults (fast numerics) / `--numerics reference`",
+         f"**{rep['defaults']['wall_s']:.1f} s** / {rep['reference']['wall_s']:.1f} s",
+         targets["reproduce_wall_s"]["target"] + " s", met("reproduce_wall_s")),
         ("FMU as built, doStep only", rtf("finger") + accuracy("finger"),
          "RTF " + targets["fmu_real_time_factor"]["target"], met("fmu_real_time_factor")),
         ("the same, with inputs set and all outputs read each step", rtf("finger", "with_io"),
@@ -430,8 +433,8 @@ def performance_figures() -> str:
         ("FMU as built, driven by its muscles (excitation 0.03), doStep only / with inputs and outputs",
          f"{rtf('finger_excitation')} / RTF {fmu['finger_excitation']['with_io']['real_time_factor']:.1f}", "", ""),
         ("FMU with the reeving ropes, doStep only", f"{rtf('finger_reeving')}{accuracy('finger_reeving')}", "", ""),
-        ("FMU with the library numerics, doStep only",
-         rtf("finger_library_numerics") + accuracy("finger_library_numerics"), "", ""),
+        ("FMU with the reference numerics, doStep only",
+         rtf("finger_reference_numerics") + accuracy("finger_reference_numerics"), "", ""),
         ("FMU symbolic, fixed 0.1 ms steps, reeving ropes, doStep only",
          f"{rtf('finger_symbolic_fixed')}{accuracy('finger_symbolic_fixed')}", "", ""),
         ("empty FMU, doStep only / with the same inputs and outputs",
@@ -474,18 +477,18 @@ def _peer_rows(peer: dict, targets: dict) -> list[tuple[str, str, str, str]]:
     met = "yes" if t.get("met") else ("**no**" if t.get("met") is False else "not measured")
     rows.append(
         (
-            "exufinger fast path (symbolic, moment-arm ropes, adaptive) / defaults, cost per simulated second",
+            "exufinger defaults (fast numerics) / reference numerics, cost per simulated second",
             f"{c['exufinger_fast_cost_s_per_simulated_s']:.4f} s ({c['exufinger_fast_max_deviation_deg']:.1e} deg; "
             f"first run in a process {c.get('exufinger_fast_first_run_cost_s_per_simulated_s', math.nan):.4f} s) / "
-            f"{c['exufinger_default_cost_s_per_simulated_s']:.3f} s",
+            f"{c['exufinger_reference_cost_s_per_simulated_s']:.3f} s",
             "",
             "",
         )
     )
     rows.append(
         (
-            "exufinger fast path / MuJoCo at 0.1 ms",
-            f"**{c['ratio_fast_to_mujoco']:.2f}** (defaults: {c['ratio_default_to_mujoco']:.1f})",
+            "exufinger defaults / MuJoCo at 0.1 ms",
+            f"**{c['ratio_fast_to_mujoco']:.2f}** (reference numerics: {c['ratio_reference_to_mujoco']:.1f})",
             t.get("target", "<= 1"),
             met,
         )
@@ -498,7 +501,8 @@ def scaling_table() -> str:
     b = json.loads(BENCHMARKS.read_text(encoding="utf-8"))
     sc, targets = b["scaling"], b["targets"]
     lines = [
-        "From docs/performance/benchmarks.json, fast numerics (symbolic, moment-arm ropes, adaptive steps):",
+        "From docs/performance/benchmarks.json, the packaged fast numerics (symbolic, moment-arm ropes wherever "
+        "the routing allows them, adaptive steps):",
         "",
         f"| `{sc['simulated_time']['scenario']}` to t_end [s] | wall [s] | wall per simulated second [s] |",
         "| --- | --- | --- |",
@@ -574,7 +578,7 @@ def fmu_cost_table() -> str:
         "finger": "as built (symbolic, adaptive steps, Newton 1e-5, moment-arm ropes)",
         "finger_excitation": "as built, driven by its muscles (`drive = excitation`, both excitations 0.03)",
         "finger_reeving": "the same with the reeving ropes (`simulation.rope_model = reeving`, for pulley removal)",
-        "finger_library_numerics": "library numerics (Python user functions, fixed 0.1 ms steps, reeving ropes)",
+        "finger_reference_numerics": "reference numerics (Python user functions, fixed 0.1 ms steps, reeving ropes)",
         "empty": "empty FMU with the same inputs and outputs",
     }
     steps = round(fmu["simulated_s"] / fmu["communication_step_s"])

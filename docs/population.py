@@ -5,7 +5,7 @@ It is ``examples/population.py`` (``run(n=300, seed=2002)``) with its statistics
 first fingers' designs and results recorded, so that tests/test_doc_numbers.py can check the record against the
 sampler and re-simulate recorded fingers.
 
-    python docs/population.py         # about 4 minutes as one process
+    python docs/population.py         # under a minute as one process
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "population" / "population.json"
-N, SEED, KEPT = 300, 2002, 3
-"""Fingers, numpy seed, and how many of the first fingers the record keeps in full."""
+N, SEED, KEPT, NUMERICS = 300, 2002, 3, "fast"
+"""Fingers, numpy seed, how many of the first fingers the record keeps in full, and the numerics."""
 
 
 def example() -> ModuleType:
@@ -36,13 +36,13 @@ def example() -> ModuleType:
 def record(n: int = N, seed: int = SEED, workers: int = 1) -> dict[str, Any]:
     """Run the population and return the record population.json holds."""
     population = example()
-    res = population.run(n=n, seed=seed, workers=workers, progress=True)
+    res = population.run(n=n, seed=seed, workers=workers, numerics=NUMERICS, progress=True)
     joints = ("MCP", "PIP", "DIP")
     return {
         "n": n,
         "seed": seed,
         "scenario": "fig6-passive",
-        "user_functions": population.USER_FUNCTIONS,
+        "numerics": NUMERICS,
         "nominal": {"change_deg": res.nominal.change_deg(), "t_stop": res.nominal.t_stop},
         "stats": res.stats,
         "fingers": [

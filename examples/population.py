@@ -8,8 +8,8 @@ length as the paper built its segments (thickness scaled by the length ratio, se
 k times as long is k^3 times as heavy, k^5 times the inertia, centre of mass k times as far out.
 
 All fingers run through :func:`exufinger.studies.sweep.sweep` (exudyn ParameterVariation; ``workers`` processes)
-with symbolic user functions by default (the same trajectories as the Python reference within 1e-6 deg,
-see tests/test_performance.py). docs/POPULATION.md has the numbers of a 300-finger run.
+on the packaged fast numerics by default (``numerics="reference"`` for the reference ones; docs/MODEL.md
+"Numerics"). docs/POPULATION.md has the numbers of a 300-finger run.
 """
 
 from dataclasses import dataclass
@@ -27,8 +27,6 @@ LENGTH_SD = {"proximal": 0.003, "middle": 0.002, "distal": 0.001}
 DAMPING_SD = {"DIP": 0.0008, "PIP": 0.0013, "MCP": 0.0023}
 """Table 2 of the paper: SD of the damping B [N m s/rad]."""
 TRUNCATE_SD = 3.0
-USER_FUNCTIONS = "symbolic"
-"""The user functions the fingers run with (the same trajectories as the Python reference within 1e-6 deg)."""
 
 
 @dataclass
@@ -104,7 +102,7 @@ def run(
     n: int = 300,
     seed: int = 2002,
     workers: int = 1,
-    user_functions: str = USER_FUNCTIONS,
+    numerics: str = "fast",
     out: str | Path | None = None,
     show: bool = False,
     progress: bool = False,
@@ -112,7 +110,7 @@ def run(
     """Sample ``n`` fingers, run the Fig. 6 scenario for each on ``workers`` processes and return the
     spread. ``out``: also write the table (sweep.csv/.json/.png) and population.png there. ``show``:
     open the histogram window (matplotlib). ``progress``: a progress bar on stderr."""
-    params = ef.with_overrides(ef.default_params(), {"simulation.user_functions": user_functions})
+    params = ef.with_numerics(ef.default_params(), numerics)
     design = sample_fingers(n, seed, params)
     table = sweep(design, "fig6-passive", params=params, workers=workers, progress=progress)
     nominal = ef.simulate("fig6-passive", params=params)

@@ -28,16 +28,28 @@ def fmus(tmp_path_factory):
     return {v: build_fmu(out, fmi=v) for v in VERSIONS}
 
 
-@pytest.fixture(scope="session")
-def run_cache():
+def _cached(numerics):
     cache: dict[str, ef.Result] = {}
 
     def get(name: str) -> ef.Result:
         if name not in cache:
-            cache[name] = ef.simulate(name)
+            cache[name] = ef.simulate(name, numerics=numerics)
         return cache[name]
 
     return get
+
+
+@pytest.fixture(scope="session")
+def run_cache():
+    """``run_cache(name)``: ``ef.simulate(name)`` on the packaged defaults (the fast numerics), run once."""
+    return _cached(None)
+
+
+@pytest.fixture(scope="session")
+def reference_cache():
+    """``reference_cache(name)``: ``ef.simulate(name, numerics="reference")``, run once: what the verification
+    against independent implementations and the fast numerics are checked on."""
+    return _cached("reference")
 
 
 @pytest.fixture(scope="session")

@@ -7,7 +7,8 @@
 - The Fig. 6 run: once a rope is taut its excursion is the prescribed shortening minus the slack, up to
   the rope's elastic stretch, which is negligible (an "inelastic" rope).
 
-Measured numbers are printed (run with -s) and asserted as docs/VERIFICATION.md types them.
+Measured numbers are printed (run with -s) and asserted as docs/VERIFICATION.md types them. Every run is on the
+reference numerics (fixed steps: the bookkeeping integrates every step; the reeving ropes' own geometry).
 """
 
 import exudyn as exu
@@ -59,6 +60,7 @@ def test_energy_conserved_without_passive_torque_and_rope_damping():
     params = ef.scenario_params(
         "fig5-no-passive",
         overrides={
+            **ef.NUMERICS["reference"],
             "rope.axial_damping": 0.0,
             "tendon.FDS.slack": 0.0,
             "tendon.FDP.slack": 0.0,
@@ -98,7 +100,7 @@ def test_energy_conserved_without_passive_torque_and_rope_damping():
 def work_balance(name: str, t_end: float) -> dict[str, float]:
     """Integrate (trapezoidal rule, every step) the work of the ropes on the finger, int -F dL/dt dt, and of
     the passive torques, int tau . omega dt, split into the static, damping and delayed-stiffness terms."""
-    params = ef.scenario_params(name)
+    params = ef.scenario_params(name, ef.with_numerics(ef.default_params(), "reference"))
     h = params.simulation.step
     model = ef.build_model(params)
     stepper = ef.Stepper(model)
@@ -176,12 +178,12 @@ def test_rope_work_equals_kinetic_plus_passive_energy(name, t_end):
     assert_documented("VERIFICATION.md", work, f"residual {sci(b['residual'], 3)} J = {sci(rel, 2)} of the rope work")
 
 
-def test_fig6_excursion_is_shortening_minus_slack(run_cache):
+def test_fig6_excursion_is_shortening_minus_slack(reference_cache):
     """Inelastic rope: from 20 ms after the take-up (a transient in which the rope damping carries part of the
     force; its time constant is DA/EA = 3 ms), excursion = shortening - slack - T*L/EA to 0.5 um, and the stretch
     T*L/EA is below 1 % of the excursion; before it the rope is longer than its path (excursion >=
     shortening - slack)."""
-    r = run_cache("fig6-passive")
+    r = reference_cache("fig6-passive")
     p = r.params
     for tn in PAPER_TENDONS:
         slack = p.tendon.get(tn).slack

@@ -1,6 +1,6 @@
 """Numerical convergence: halving the integration step and making the rope 10 times stiffer must change the
 results (stop time and net joint changes, interpolated at the stop-angle crossing) by less than
-2 ms / 0.2 deg.
+2 ms / 0.2 deg, on the reference numerics (fixed steps, which the step halving refers to).
 
 Measured numbers are printed (run with -s) and asserted as docs/VERIFICATION.md types them. To check candidate
 defaults, set EXUFINGER_VERIFY_SET="KEY=VALUE ..." (applied to every run, e.g. "rope.axial_damping=200"; the
@@ -67,7 +67,7 @@ def baseline():
 
     def get(name: str) -> ef.Result:
         if name not in cache:
-            cache[name] = ef.simulate(name, overrides=parse_overrides(CANDIDATE))
+            cache[name] = ef.simulate(name, numerics="reference", overrides=parse_overrides(CANDIDATE))
         return cache[name]
 
     return get

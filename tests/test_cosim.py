@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import PAPER_TENDONS, assert_documented, sci
+from helpers import PAPER_TENDONS, assert_documented, on_reference, sci
 
 import exufinger as ef
 from exufinger.cosim.engine import FingerCoSim
@@ -18,8 +18,11 @@ DT = 1e-3
 
 
 def no_ramp_params(**overrides):
-    """fig6-passive with the internal shortening ramp off: the input carries the whole shortening."""
-    return ef.scenario_params("fig6-passive", overrides={"tendon.FDS.speed": 0.0, "tendon.FDP.speed": 0.0, **overrides})
+    """fig6-passive with the internal shortening ramp off (the input carries the whole shortening), on the
+    reference numerics of the library run it is compared with."""
+    return ef.scenario_params(
+        "fig6-passive", overrides=on_reference({"tendon.FDS.speed": 0.0, "tendon.FDP.speed": 0.0, **overrides})
+    )
 
 
 def joint_angles(cosim):
@@ -39,7 +42,8 @@ def run_input_ramp(cosim, speeds, n):
 
 @pytest.fixture(scope="module")
 def library_run():
-    return ef.simulate("fig6-passive", simulation__t_end=0.25)
+    """The library's Fig. 6 run to 0.25 s on the reference numerics (fixed 0.1 ms steps)."""
+    return ef.simulate("fig6-passive", numerics="reference", simulation__t_end=0.25)
 
 
 def test_input_ramp_and_internal_ramp_reproduce_the_library_run(library_run):
@@ -204,7 +208,8 @@ def test_symbolic_user_functions_give_the_same_run():
     runs = []
     for kind in ("python", "symbolic"):
         cosim = FingerCoSim(
-            ef.scenario_params("fig6-passive", overrides={"simulation.user_functions": kind}), drive="force"
+            ef.scenario_params("fig6-passive", overrides=on_reference({"simulation.user_functions": kind})),
+            drive="force",
         )
         cosim.set_input("force_FDS", 1.0)
         cosim.set_input("force_FDP", 0.5)

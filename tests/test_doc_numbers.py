@@ -36,9 +36,13 @@ def test_the_stiffness_evidence_is_what_the_commands_give():
 
 @pytest.mark.parametrize("damping, stiffness", [(60, 2e5), (60, 2e6), (600, 2e5), (600, 2e6), (6000, 2e6)])
 def test_the_damping_table_is_what_the_commands_give(damping, stiffness):
-    """The Fig. 5 rows of the rope-damping table (`exufinger run fig5-no-passive --json --set
+    """The Fig. 5 rows of the rope-damping table (`exufinger run fig5-no-passive --json --numerics reference --set
     rope.axial_damping=DA --set rope.axial_stiffness=EA`): stop time and the three net changes."""
-    r = ef.simulate("fig5-no-passive", overrides={"rope.axial_damping": damping, "rope.axial_stiffness": stiffness})
+    r = ef.simulate(
+        "fig5-no-passive",
+        numerics="reference",
+        overrides={"rope.axial_damping": damping, "rope.axial_stiffness": stiffness},
+    )
     ch = r.change_deg()
     ea = f"{stiffness:.0e}".replace("e+0", "e")
     da = "**600 (default)**" if damping == 600 and stiffness == 2e5 else str(damping)
@@ -69,7 +73,9 @@ def test_the_geometric_inertias_are_as_far_apart_as_the_page_says():
 def test_the_earlier_stop_for_ea_times_10_at_da_60():
     """'At DA = 60 N s ... the run depends on EA (an earlier stop for EA x 10)'."""
     soft, stiff = (
-        ef.simulate("fig5-no-passive", overrides={"rope.axial_damping": 60, "rope.axial_stiffness": ea})
+        ef.simulate(
+            "fig5-no-passive", numerics="reference", overrides={"rope.axial_damping": 60, "rope.axial_stiffness": ea}
+        )
         for ea in (2e5, 2e6)
     )
     assert stiff.t_stop < soft.t_stop - 0.01
@@ -79,19 +85,19 @@ def test_a_tenfold_damping_at_the_default_stiffness_is_refused_at_once():
     """'DA = 6000 N s with EA = 2e5 N is outside the integrator's reach ...: the run is refused as unphysical in
     its first milliseconds'."""
     with pytest.raises(ef.SimulationError, match=r"t = 0\.00\d"):
-        ef.simulate("fig5-no-passive", overrides={"rope.axial_damping": 6000})
+        ef.simulate("fig5-no-passive", numerics="reference", overrides={"rope.axial_damping": 6000})
 
 
 @pytest.mark.slow
-def test_the_damped_runs_change_little_between_da_60_and_600(run_cache):
+def test_the_damped_runs_change_little_between_da_60_and_600(reference_cache):
     """'Fig. 6, 7 and the sensitivity runs change by less than 0.03 deg between DA = 60 and 600 N s' (at the
-    interpolated stop, as the report gives them)."""
+    interpolated stop, as the report gives them; on the reference numerics, as the damping table)."""
     names = ["fig6-passive", "fig7-no-proximal-pulleys"] + [
         n for n in ef.simulation.scenarios.names() if n.startswith("sens-")
     ]
     for name in names:
-        t600, c600 = run_cache(name).stop_crossing()
-        t60, c60 = ef.simulate(name, overrides={"rope.axial_damping": 60}).stop_crossing()
+        t600, c600 = reference_cache(name).stop_crossing()
+        t60, c60 = ef.simulate(name, numerics="reference", overrides={"rope.axial_damping": 60}).stop_crossing()
         assert max(abs(c600[j] - c60[j]) for j in ef.JOINTS) < 0.03, name
 
 
@@ -248,12 +254,12 @@ def _population():
 
 
 def test_the_population_record_is_the_sampler_s_population():
-    """The record is the population docs/population.py names (n, seed, user functions), and its kept fingers
+    """The record is the population docs/population.py names (n, seed, numerics), and its kept fingers
     are the sampler's fingers of that seed, value for value."""
     population, record = _population()
     example = population.example()
     assert (record["n"], record["seed"], record["stats"]["n"]) == (population.N, population.SEED, population.N)
-    assert record["user_functions"] == example.USER_FUNCTIONS
+    assert record["numerics"] == population.NUMERICS
     drawn = example.sample_fingers(record["n"], record["seed"])
     assert len(record["fingers"]) == population.KEPT
     for finger in record["fingers"]:
@@ -264,7 +270,7 @@ def test_the_recorded_fingers_run_again_to_their_recorded_results():
     """The nominal finger and two recorded fingers, simulated again with the current model, stop where the
     record says (so a model change that moves the population fails here until the record is regenerated)."""
     population, record = _population()
-    params = ef.with_overrides(ef.default_params(), {"simulation.user_functions": record["user_functions"]})
+    params = ef.with_numerics(ef.default_params(), record["numerics"])
     runs = [(record["nominal"], params)] + [(f, ef.with_overrides(params, f["design"])) for f in record["fingers"][:2]]
     for kept, p in runs:
         r = ef.simulate(record["scenario"], params=p)

@@ -25,8 +25,9 @@ NO_RAMP = {"tendon.FDS.speed": 0.0, "tendon.FDP.speed": 0.0}
 
 
 @pytest.fixture(scope="session")
-def fig6(run_cache):
-    return run_cache("fig6-passive")
+def fig6(reference_cache):
+    """The library's Fig. 6 run on the reference numerics, which the FMU's accuracy is stated against."""
+    return reference_cache("fig6-passive")
 
 
 def fmpy_angles_deg(result, names=("theta_MCP", "theta_PIP", "theta_DIP")):
@@ -159,7 +160,7 @@ def test_fmu_build_command_packs_the_chosen_parameters(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("fmi", VERSIONS)
-def test_fig6_ramp_input_matches_the_library_run(fmus, fig6, fmi):
+def test_fig6_ramp_input_matches_the_reference_run(fmus, fig6, fmi):
     r = simulate_fmu(
         str(fmus[fmi]),
         stop_time=fig6.t_stop,
@@ -190,7 +191,7 @@ def test_default_experiment_is_fig6_and_ends_at_its_stop_rule(fmus, fig6, fmi):
     assert deviation < 0.2
     assert_documented(
         "FMU.md",
-        f"matches the library run to {sci(deviation, 3)} deg",
+        f"matches the reference run to {sci(deviation, 3)} deg",
         f"ends on the same sample ({fig6.t_stop:.3f} s)",
     )
 
@@ -210,16 +211,16 @@ def test_force_drive_reaches_the_posture_of_the_library_force_run(fmus):
     forces = {"FDS": 0.8, "FDP": 0.6}
     n = 800
     same_numerics = library_force_run(fmu_default_params(), forces, n)
-    library = library_force_run(ef.default_params(), forces, n)
+    library = library_force_run(ef.with_numerics(ef.default_params(), "reference"), forces, n)
     slave = Slave(fmus[2], start={"drive": "force"})
     slave.set({f"force_{t}": f for t, f in forces.items()})
     rows = slave.advance(n)
     slave.close()
     assert np.abs(np.degrees(rows[-1, :3]) - same_numerics).max() < 1e-6
-    # the FMU's numerics (adaptive steps, symbolic, Newton 1e-5, moment-arm ropes) against the library's
+    # the FMU's numerics (adaptive steps, symbolic, Newton 1e-5, moment-arm ropes) against the reference ones
     apart = np.abs(np.degrees(rows[-1, :3]) - library).max()
     assert apart < 1e-4
-    assert_documented("FMU.md", f"within {sci(apart, 2)} deg of one with the library's numerics")
+    assert_documented("FMU.md", f"within {sci(apart, 2)} deg of one with the reference numerics")
     assert library[1] - ef.default_params().initial.PIP_deg > 10
     np.testing.assert_allclose(rows[-1, 3:], [forces["FDS"], forces["FDP"]], rtol=1e-2)
 

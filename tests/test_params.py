@@ -120,8 +120,10 @@ def test_files_written_before_later_keys_existed_still_load(tmp_path):
         p.simulation.rope_model,
     ) == ("fixed", 1e-6, 1e-8, "reeving")
     assert p.joint_limits.enabled is False  # the model had no joint-range limits
-    # the packaged defaults keep the old numerics; only the limits are new in them
-    assert dataclasses.replace(p, joint_limits=ef.default_params().joint_limits) == ef.default_params()
+    # the packaged defaults differ from the old model only in the limits and the numerics of the keys added later
+    old_numerics = {k: v for k, v in ef.NUMERICS["reference"].items() if k in ADDED_LATER}
+    expected = ef.with_overrides(ef.default_params(), old_numerics)
+    assert dataclasses.replace(p, joint_limits=expected.joint_limits) == expected
     del data["simulation"]["spectral_radius"]
     old.write_text(json.dumps(data))
     with pytest.raises(ParameterError, match=r"simulation\.spectral_radius: missing"):

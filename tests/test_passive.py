@@ -47,10 +47,14 @@ def test_damping_and_history_terms_and_their_signs():
 
 @pytest.mark.parametrize("reading", ["relative", "own"])
 def test_connector_torque_equals_eq1_along_a_run(reading):
-    """The torque the Exudyn connector applies equals eq. (1) at the recorded state (1e-9 N m)."""
+    """The torque the Exudyn connector of the Python user functions (the reference numerics) applies equals
+    eq. (1) at the recorded state (1e-9 N m)."""
     import exudyn as exu
 
-    params = ef.scenario_params("fig6-passive", overrides={"passive.static_argument": reading, "simulation.t_end": 0.2})
+    reference = ef.with_numerics(ef.default_params(), "reference")
+    params = ef.scenario_params(
+        "fig6-passive", reference, {"passive.static_argument": reading, "simulation.t_end": 0.2}
+    )
     model = ef.build_model(params)
     stepper = ef.Stepper(model)
     for k in range(1, 21):

@@ -13,7 +13,7 @@ from pathlib import Path
 import exudyn as exu
 import numpy as np
 import pytest
-from helpers import PAPER_TENDONS
+from helpers import PAPER_TENDONS, on_reference
 
 import exufinger as ef
 from exufinger.cli.app import main
@@ -39,7 +39,8 @@ TENSION_TOL_N = 1e-4
 
 
 def symbolic(overrides=None):
-    return {**(overrides or {}), "simulation.user_functions": "symbolic"}
+    """``overrides`` on the reference numerics with symbolic user functions (the other side: ``reference``)."""
+    return on_reference({**(overrides or {}), "simulation.user_functions": "symbolic"})
 
 
 def assert_same_run(a: ef.Result, b: ef.Result):
@@ -60,7 +61,7 @@ def assert_same_run(a: ef.Result, b: ef.Result):
     ],
 )
 def test_symbolic_equals_python_on_fig6(overrides):
-    py = ef.simulate("fig6-passive", overrides=overrides)
+    py = ef.simulate("fig6-passive", overrides=on_reference(overrides))
     sym = ef.simulate("fig6-passive", overrides=symbolic(overrides))
     assert_same_run(py, sym)
     assert min(py.change_deg().values()) > 10.0  # all three joints moved: the comparison saw real motion
@@ -69,13 +70,15 @@ def test_symbolic_equals_python_on_fig6(overrides):
 def test_symbolic_equals_python_with_interpolated_history_and_scaled_joint():
     # a delay that is no multiple of the step exercises the history interpolation
     ov = {"passive.history_delay": 0.0037, "passive.PIP.scale": 1.5, "simulation.t_end": 0.3}
-    assert_same_run(ef.simulate("fig6-passive", overrides=ov), ef.simulate("fig6-passive", overrides=symbolic(ov)))
+    assert_same_run(
+        ef.simulate("fig6-passive", overrides=on_reference(ov)), ef.simulate("fig6-passive", overrides=symbolic(ov))
+    )
 
 
 def test_symbolic_without_passive_torque_is_bitwise_the_reference():
     """Only the drive is symbolic then: s0 + v*(t - t0) evaluates to the same doubles."""
     ov = {"simulation.t_end": 0.15}
-    a = ef.simulate("fig5-no-passive", overrides=ov)
+    a = ef.simulate("fig5-no-passive", overrides=on_reference(ov))
     b = ef.simulate("fig5-no-passive", overrides=symbolic(ov))
     for k in a.signals:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
@@ -83,10 +86,12 @@ def test_symbolic_without_passive_torque_is_bitwise_the_reference():
 
 @pytest.mark.parametrize("drive", ["length", "force"])
 def test_symbolic_drive_follows_changes_between_chunks(drive):
-    """The drive is changed between advance() calls (as the FMU does); both variants follow it."""
+    """The drive is changed between advance() calls (as the FMU does); both variants follow it (at the same
+    fixed steps of the reference numerics)."""
     finals = []
+    reference = ef.with_numerics(ef.default_params(), "reference")
     for uf in ("python", "symbolic"):
-        params = ef.scenario_params("fig6-passive", overrides={"simulation.user_functions": uf})
+        params = ef.scenario_params("fig6-passive", reference, {"simulation.user_functions": uf})
         model = ef.build_model(params, drive=drive)
         stepper = ef.Stepper(model)
         for k in range(1, 61):
@@ -357,7 +362,7 @@ def test_benchmark_fmu_section_quick_run(tmp_path):
     fmu = json.loads(out.read_text())["fmu"]
     from exufinger.cosim.variables import fmu_variables
 
-    names = ("finger", "finger_reeving", "finger_library_numerics", "finger_symbolic_fixed", "finger_excitation")
+    names = ("finger", "finger_reeving", "finger_reference_numerics", "finger_symbolic_fixed", "finger_excitation")
     assert set(fmu) >= {*names, "empty"}
     for name in (*names, "empty"):
         for form in ("do_step", "with_io"):
@@ -369,4 +374,4 @@ def test_benchmark_fmu_section_quick_run(tmp_path):
     assert fmu["finger"]["params"]["simulation.step_control"] == "adaptive"
     assert fmu["finger"]["params"]["simulation.rope_model"] == "moment_arm"
     assert fmu["finger_reeving"]["params"]["simulation.rope_model"] == "reeving"
-    assert fmu["finger_library_numerics"]["params"]["simulation.step_control"] == "fixed"
+    assert fmu["finger_reference_numerics"]["params"]["simulation.step_control"] == "fixed"

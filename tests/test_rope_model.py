@@ -6,7 +6,7 @@ import itertools
 import numpy as np
 import pytest
 import reference
-from helpers import PAPER_TENDONS, force_steps, hyperextension_limit_deg
+from helpers import PAPER_TENDONS, force_steps, hyperextension_limit_deg, on_reference
 
 import exufinger as ef
 from exufinger.cli.app import main
@@ -142,9 +142,11 @@ def test_rope_force_law_is_the_reference_one(L, L_t, L0, L0_t):
 
 
 @pytest.mark.parametrize("name", USABLE)
-def test_moment_arm_ropes_follow_the_reeving_systems(name, run_cache):
-    """Every scenario with all pulleys: the same stop sample, angles, tensions and path lengths."""
-    reeving, arm = run_cache(name), ef.simulate(name, overrides=MOMENT_ARM)
+def test_moment_arm_ropes_follow_the_reeving_systems(name, reference_cache):
+    """Every scenario with all pulleys, at the reference numerics: the same stop sample, angles, tensions and
+    path lengths."""
+    reeving, arm = reference_cache(name), ef.simulate(name, overrides=on_reference(MOMENT_ARM))
+    assert reeving.params.simulation.rope_model == "reeving"
     assert arm.stop_reason == reeving.stop_reason and len(arm.time) == len(reeving.time)
     for j in ef.JOINTS:
         assert np.abs(arm[f"theta_{j}_deg"] - reeving[f"theta_{j}_deg"]).max() < ANGLE_TOLERANCE_DEG
@@ -193,8 +195,10 @@ def test_fmu_build_refuses_a_pulley_removal_with_the_moment_arm_ropes(tmp_path, 
 
 
 def test_python_and_symbolic_moment_arm_ropes_agree():
-    python = ef.simulate("fig6-passive", overrides=MOMENT_ARM)
-    symbolic = ef.simulate("fig6-passive", overrides={**MOMENT_ARM, "simulation.user_functions": "symbolic"})
+    python = ef.simulate("fig6-passive", overrides=on_reference(MOMENT_ARM))
+    symbolic = ef.simulate(
+        "fig6-passive", overrides=on_reference({**MOMENT_ARM, "simulation.user_functions": "symbolic"})
+    )
     assert len(python.time) == len(symbolic.time)
     for sig in ("theta_MCP_deg", "theta_PIP_deg", "theta_DIP_deg"):
         assert np.abs(python[sig] - symbolic[sig]).max() < 1e-7
@@ -203,10 +207,12 @@ def test_python_and_symbolic_moment_arm_ropes_agree():
 
 
 def test_force_drive_follows_the_reeving_systems():
-    """Commanded tensions (the drive coordinate free, pulled by a load): both rope elements agree."""
+    """Commanded tensions (the drive coordinate free, pulled by a load): both rope elements agree (at the
+    reference numerics' fixed steps)."""
 
     def run(rope_model):
-        params = ef.with_overrides(ef.default_params(), {"simulation.rope_model": rope_model})
+        reference = ef.with_numerics(ef.default_params(), "reference")
+        params = ef.with_overrides(reference, {"simulation.rope_model": rope_model})
         return force_steps(params, 300, lambda t: {"FDS": 0.8 if t >= 0.1 else 0.2, "FDP": 0.6})
 
     reeving, arm = run("reeving"), run("moment_arm")
@@ -220,7 +226,7 @@ def test_leaving_the_routing_range_is_the_same_fault():
     elements at the same sample with the same message (cf. tests/adversarial/test_robustness.py)."""
     start = hyperextension_limit_deg(ef.scenario_params("fig5-no-passive"), "MCP") + 2.0
     errors = []
-    for overrides in ({}, MOMENT_ARM):
+    for overrides in ({"simulation.rope_model": "reeving"}, MOMENT_ARM):
         with pytest.raises(ef.SimulationError) as info:
             ef.simulate("fig5-no-passive", overrides={**overrides, "initial.MCP_deg": start})
         errors.append(info.value)

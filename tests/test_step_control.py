@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import angles_deg, assert_documented, force_steps
+from helpers import angles_deg, assert_documented, force_steps, on_reference
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -16,7 +16,8 @@ from exufinger.model import routing
 from exufinger.model.ropes import rope_model_problems
 from exufinger.simulation import scenarios
 
-ADAPTIVE = {"simulation.step_control": "adaptive"}
+ADAPTIVE = on_reference({"simulation.step_control": "adaptive"})
+"""Adaptive steps, everything else as in the reference numerics (the runs they are compared with)."""
 SCENARIOS = scenarios.names("reproduction")
 
 
@@ -39,13 +40,13 @@ def fmu_runs():
     return {name: ef.simulate(name, overrides=fmu_numerics(name)) for name in SCENARIOS}
 
 
-def assert_follows(name: str, runs: dict, run_cache, what: str) -> None:
-    """``runs[name]`` stops on the library run's sample and its joint angles agree on every sample to 0.05 deg;
+def assert_follows(name: str, runs: dict, reference_cache, what: str) -> None:
+    """``runs[name]`` stops on the reference run's sample and its joint angles agree on every sample to 0.05 deg;
     docs/VERIFICATION.md says (``what``) by how much on Fig. 5 and at most on the other scenarios."""
-    library = run_cache(name)
+    library = reference_cache(name)
     assert runs[name].stop_reason == library.stop_reason
     np.testing.assert_array_equal(runs[name].time, library.time)
-    deviation = {n: np.abs(angles_deg(r) - angles_deg(run_cache(n))).max() for n, r in runs.items()}
+    deviation = {n: np.abs(angles_deg(r) - angles_deg(reference_cache(n))).max() for n, r in runs.items()}
     assert deviation[name] < 0.05
     others = max(d for n, d in deviation.items() if n != "fig5-no-passive")
     assert_documented(
@@ -55,15 +56,15 @@ def assert_follows(name: str, runs: dict, run_cache, what: str) -> None:
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_adaptive_steps_follow_the_fixed_step_run(name, adaptive_runs, run_cache):
+def test_adaptive_steps_follow_the_fixed_step_run(name, adaptive_runs, reference_cache):
     """Adaptive steps (at simulation.step_tolerance = 1e-6 rad) against the fixed 0.1 ms steps."""
-    assert_follows(name, adaptive_runs, run_cache, "its joint angles")
+    assert_follows(name, adaptive_runs, reference_cache, "its joint angles")
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_fmu_numerics_follow_the_library_run(name, fmu_runs, run_cache):
-    """The FMU's numerics (fmu_numerics) against the library's."""
-    assert_follows(name, fmu_runs, run_cache, "the joint angles are")
+def test_fmu_numerics_follow_the_reference_run(name, fmu_runs, reference_cache):
+    """The FMU's numerics (fmu_numerics) against the reference numerics."""
+    assert_follows(name, fmu_runs, reference_cache, "the joint angles are")
 
 
 def chunked_steps(params, n_chunks, dt=1e-3):
@@ -89,8 +90,8 @@ def test_adaptive_steps_refine_the_transients_and_coarsen_later():
     assert 0 < stepper.error < 1e-4  # the local error estimate [rad] of the last chunk
 
 
-def test_step_tolerance_sets_the_accuracy(run_cache):
-    fixed = angles_deg(run_cache("fig6-passive"))
+def test_step_tolerance_sets_the_accuracy(reference_cache):
+    fixed = angles_deg(reference_cache("fig6-passive"))
     devs = []
     for tol in (1e-4, 1e-6):
         r = ef.simulate("fig6-passive", overrides={**ADAPTIVE, "simulation.step_tolerance": tol})
@@ -118,11 +119,11 @@ def test_jacobian_reuse_saves_jacobians_and_keeps_the_results():
     assert runs[True][1] < 0.6 * runs[False][1]  # ... against 305 with reuse
 
 
-def test_fmu_numerics_cost_per_communication_step_and_accuracy(run_cache):
+def test_fmu_numerics_cost_per_communication_step_and_accuracy(reference_cache):
     """The FMU's defaults over the Fig. 6 run at 1 ms communication steps: integration steps and Newton
     Jacobians per communication step (deterministic counts, the solver's main costs), and the end posture
-    against the library's fixed 0.1 ms steps."""
-    lib = run_cache("fig6-passive")
+    against the reference numerics' fixed 0.1 ms steps."""
+    lib = reference_cache("fig6-passive")
     cosim = FingerCoSim(fmu_default_params())
     n = 0
     while not cosim.stop_reached:
@@ -133,7 +134,7 @@ def test_fmu_numerics_cost_per_communication_step_and_accuracy(run_cache):
     # reeving ropes: 1.13, 0.25 and 3.57)
     assert cosim.stepper.steps / n < 1.25
     assert it.newtonJacobiCount / n < 0.1
-    assert n == round(lib.t_stop / 1e-3)  # the stop rule fires on the library's sample
+    assert n == round(lib.t_stop / 1e-3)  # the stop rule fires on the reference run's sample
     end = np.degrees([cosim.outputs[f"theta_{j}"] for j in ef.JOINTS])
     assert np.abs(end - angles_deg(lib)[-1]).max() < 1e-3  # measured 4.3e-4 deg
 
@@ -197,23 +198,23 @@ def test_a_skip_after_interval_checks_is_still_caught():
 
 def test_fmu_numerics_follow_force_steps():
     """Steps in the commanded tensions (force drive): adaptive steps are sized from the past, so the step
-    across a jump is taken at the current size; the trajectory still follows the library numerics."""
+    across a jump is taken at the current size; the trajectory still follows the reference numerics."""
 
     def run(params):
         forces = lambda t: {"FDS": 0.8 if t >= 0.1 else 0.2, "FDP": 0.6 if t >= 0.15 else 0.1}  # noqa: E731
         return force_steps(params, 400, forces)[:, :3]
 
-    library, fmu = run(ef.default_params()), run(fmu_default_params())
+    library, fmu = run(ef.with_numerics(ef.default_params(), "reference")), run(fmu_default_params())
     assert library[-1, 1] - library[99, 1] > 5  # the steps flexed the finger
     deviation = np.abs(fmu - library).max()
     assert deviation < 0.05
     assert_documented("VERIFICATION.md", f"force drive are followed within {deviation:.2g} deg")
 
 
-def test_fmu_numerics_with_irregular_communication_steps(run_cache):
+def test_fmu_numerics_with_irregular_communication_steps(reference_cache):
     """Communication steps of 0.3 to 3 ms in a random order: the adaptive steps follow each one (a new
-    step size means a new Jacobian) and the run stays on the library's trajectory."""
-    lib = run_cache("fig6-passive")
+    step size means a new Jacobian) and the run stays on the reference numerics' trajectory."""
+    lib = reference_cache("fig6-passive")
     cosim = FingerCoSim(fmu_default_params())
     rng = np.random.default_rng(3)
     devs = []
@@ -222,6 +223,6 @@ def test_fmu_numerics_with_irregular_communication_steps(run_cache):
         theta = np.degrees([cosim.outputs[f"theta_{j}"] for j in ef.JOINTS])
         devs.append(max(abs(theta[i] - lib.at(f"theta_{j}_deg", cosim.time)) for i, j in enumerate(ef.JOINTS)))
     assert len(devs) > 250
-    # measured 5e-4 deg after the first 20 steps, the same as with the library's numerics (lib.at
+    # measured 5e-4 deg after the first 20 steps, the same as with the reference numerics (lib.at
     # interpolates the 1 ms samples linearly)
     assert max(devs[20:]) < 0.005

@@ -120,7 +120,7 @@ def test_a_dorsal_rope_lengthens_by_its_arms_and_pulls_toward_extension():
 
 
 def test_rope_models_mix_when_the_palmar_ropes_are_reeving_systems():
-    model = ef.build_model(PHYSIOLOGICAL)  # rope_model "reeving"
+    model = ef.build_model(ef.with_overrides(PHYSIOLOGICAL, {"simulation.rope_model": "reeving"}))
     assert set(model.ropes) == {"FDS", "FDP"} and model.moment_arm_ropes.tendons == ("EDC",)
     assert set(model.initial_path_length) == set(PHYSIOLOGICAL.tendons)
 

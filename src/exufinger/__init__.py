@@ -29,6 +29,8 @@ _EXPORTS = {
     "to_dict": "exufinger.params",
     "validate": "exufinger.params",
     "with_overrides": "exufinger.params",
+    "with_numerics": "exufinger.params",
+    "NUMERICS": "exufinger.params",
     "Result": "exufinger.simulation.result",
     "SIGNAL_UNITS": "exufinger.simulation.signals",
     "UnknownScenario": "exufinger.simulation.scenarios",
@@ -39,7 +41,8 @@ _EXPORTS = {
 
 __all__ = [
     "FingerModel", "SimulationError", "build_model", "Stepper", "JOINTS", "ParameterError", "Params",
-    "default_params", "load_params", "to_dict", "validate", "with_overrides", "Result", "SIGNAL_UNITS",
+    "default_params", "load_params", "to_dict", "validate", "with_overrides", "with_numerics", "NUMERICS",
+    "Result", "SIGNAL_UNITS",
     "UnknownScenario", "run_params", "scenario_params", "simulate", "__version__",
 ]  # fmt: skip
 
@@ -47,12 +50,14 @@ if TYPE_CHECKING:
     from exufinger.model.build import FingerModel, SimulationError, build_model
     from exufinger.params import (
         JOINTS,
+        NUMERICS,
         ParameterError,
         Params,
         default_params,
         load_params,
         to_dict,
         validate,
+        with_numerics,
         with_overrides,
     )
     from exufinger.simulation.result import Result

@@ -383,7 +383,8 @@ class Simulation:
     spectral_radius: float = _num(0.0, 1.0, "1")
     """Generalized-alpha spectral radius at infinity (1 = no numerical damping)."""
     user_functions: str = _choice("python", "symbolic")
-    """Passive torques as Python user functions (the readable reference) or exudyn.symbolic ones (faster)."""
+    """Passive torques as Python user functions (the readable reference) or exudyn.symbolic ones (faster, the
+    same trajectories)."""
     step_control: str = _choice("fixed", "adaptive")
     """'fixed': steps of ``step``; 'adaptive': steps from ``step`` up to a whole output interval (FMU:
     communication step), sized by a local error estimate (see exufinger.simulation.stepper.Stepper)."""
@@ -391,11 +392,12 @@ class Simulation:
     """Adaptive steps: local error estimate [rad] of the phalanx rotations that the step size aims at."""
     newton_tolerance: float = _num(0.0, 1e-2, "1", lo_open=True)
     """Relative tolerance of each step's Newton iteration (Exudyn's ``newton.relativeTolerance``)."""
-    rope_model: str = _choice("reeving", "moment_arm")
+    rope_model: str = _choice("auto", "reeving", "moment_arm")
     """Exudyn element of the ropes: 'reeving' (``ObjectConnectorReevingSystemSprings`` over the path's
-    guides and sheaves, the reference) or 'moment_arm' (the same force law on the path length as the linear
+    guides and sheaves, the reference), 'moment_arm' (the same force law on the path length as the linear
     function of the joint angles that the joint sheaves give; faster, needs a sheave at every crossed
-    joint; see exufinger.model.ropes)."""
+    joint; see exufinger.model.ropes) or 'auto' (moment-arm ropes for the tendons whose path allows them,
+    reeving ropes for the others)."""
 
     def watched_joints(self) -> tuple[str, ...]:
         """The joints the stop angle watches."""
@@ -937,8 +939,36 @@ def preset_dict(preset: str = "paper") -> dict[str, Any]:
 
 def default_params(preset: str = "paper") -> Params:
     """The packaged defaults: the ``paper`` preset (paper values plus exufinger's documented choices) or
-    another of :data:`PRESETS`."""
+    another of :data:`PRESETS`, with the fast numerics (:data:`NUMERICS`)."""
     return from_dict(preset_dict(preset))
+
+
+NUMERICS: dict[str, dict[str, Any]] = {
+    "fast": {
+        "simulation.user_functions": "symbolic",
+        "simulation.step_control": "adaptive",
+        "simulation.newton_tolerance": 1e-6,
+        "simulation.rope_model": "auto",
+    },
+    "reference": {
+        "simulation.user_functions": "python",
+        "simulation.step_control": "fixed",
+        "simulation.newton_tolerance": 1e-8,
+        "simulation.rope_model": "reeving",
+    },
+}
+"""The two sets of numerics (the same model, docs/MODEL.md "Numerics"): ``fast``, the packaged default
+(exudyn.symbolic user functions, adaptive steps, Newton tolerance 1e-6, moment-arm ropes wherever the
+routing allows them), and ``reference`` (Python user functions, fixed steps of ``simulation.step``, Exudyn's
+default Newton tolerance, the reeving system), against which the fast ones are verified
+(tests/test_numerics.py: every reproduction row within 0.01 deg and 1 ms)."""
+
+
+def with_numerics(params: Params, numerics: str) -> Params:
+    """``params`` with the numerics named ``numerics`` (a key of :data:`NUMERICS`)."""
+    if not isinstance(numerics, str) or numerics not in NUMERICS:
+        raise ParameterError([f"numerics = {brief_repr(numerics, 40)}: unknown (known: {', '.join(NUMERICS)})"])
+    return with_overrides(params, NUMERICS[numerics])
 
 
 MAX_PARAMS_FILE = 16 * 1024 * 1024

@@ -200,7 +200,8 @@ def test_an_fmu_built_before_the_step_control_keys_runs_as_it_did(fmus, tmp_path
     rows = s.advance(100)
     assert not errors(s.messages())
     s.close()
-    packed = ef.with_overrides(ef.default_params(), {"simulation.user_functions": "symbolic"})  # as packed, old keys
+    old_keys = {k: v for k, v in ADDED_LATER.items() if k.startswith("simulation.")}  # the model as it was
+    packed = ef.with_overrides(ef.default_params(), {**old_keys, "simulation.user_functions": "symbolic"})
     assert packed_params(old).simulation == packed.simulation
     assert packed_params(old).joint_limits.enabled is False
     model = ef.build_model(packed)

@@ -18,8 +18,18 @@ import pytest
 from exufinger.simulation.files import OutputFolderError, ResultFolder, foreign_entries
 
 TIMEOUT = 120
-SWEEP = ["sweep", "fig5-no-passive", "--grid", "tendon.FDS.speed=0.03,0.034", "--workers", "1"]
-"""A two-point sweep: about 1.2 s in all (the runs end after about 0.9 s, then the three files are written)."""
+SWEEP = [
+    "sweep",
+    "fig5-no-passive",
+    "--grid",
+    "tendon.FDS.speed=0.03,0.034",
+    "--workers",
+    "1",
+    "--numerics",
+    "reference",
+]
+"""A two-point sweep on the reference numerics: about 1.2 s in all (the runs end after about 0.9 s, then the three
+files are written), so that the signal delays of the tests below fall into every phase."""
 LONG_RUN = [
     "run", "no-pulleys-1x", "--set", "simulation.step=1e-5", "--set", "simulation.step_control=fixed",
     "--set", "simulation.user_functions=python",
@@ -309,7 +319,18 @@ def test_reproduce_workers_end_with_their_parent(tmp_path, sig):
 
 @pytest.mark.parametrize("group", [False, True], ids=["parent", "group"])
 def test_sigterm_to_a_parallel_sweep_ends_it_and_its_workers_quietly(tmp_path, group):
-    args = ["sweep", "fig6-passive", "--grid", "tendon.FDS.speed=0.03:0.04:6", "--workers", "2", "--out", "s"]
+    args = [
+        "sweep",
+        "fig6-passive",
+        "--grid",
+        "tendon.FDS.speed=0.03:0.04:6",
+        "--workers",
+        "2",
+        "--out",
+        "s",
+        "--numerics",
+        "reference",
+    ]  # fmt: skip  (the reference numerics: about 1 s per run, so the signal lands while the workers run)
     proc = start(args, tmp_path)
     deadline = time.time() + 30
     workers: list[int] = []

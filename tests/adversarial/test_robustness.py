@@ -383,9 +383,16 @@ def test_one_slack_rope_in_a_run_cut_short_is_a_result():
 
 
 def test_solver_failure_reports_time_and_last_state():
-    """An absurdly stiff rope with 5 ms steps: Exudyn's own exception becomes a SimulationError."""
+    """An absurdly stiff rope with fixed 5 ms steps (reference numerics): Exudyn's own exception becomes a
+    SimulationError."""
     with pytest.raises(ef.SimulationError) as info:
-        ef.simulate("fig6-passive", rope__axial_stiffness=1e9, simulation__step=0.005, simulation__output_interval=0.01)
+        ef.simulate(
+            "fig6-passive",
+            numerics="reference",
+            rope__axial_stiffness=1e9,
+            simulation__step=0.005,
+            simulation__output_interval=0.01,
+        )
     e = info.value
     msg = str(e)
     assert "solver did not converge between t = " in msg and "last sample at t = " in msg

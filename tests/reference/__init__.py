@@ -28,8 +28,10 @@ def angle_difference_deg(ref: ReferenceResult, res) -> np.ndarray:
 
 
 def load_export(scenario: str, overrides: list[str] = ()) -> dict:
-    """The parsed JSON printed by ``exufinger params SCENARIO --json [--set KEY=VALUE ...]``."""
-    args = [sys.executable, "-m", "exufinger", "params", scenario, "--json"]
+    """The parsed JSON printed by ``exufinger params SCENARIO --json --numerics reference [--set KEY=VALUE ...]``:
+    what the independent implementation verifies is the reference numerics (tests/test_numerics.py checks the
+    packaged fast ones against them)."""
+    args = [sys.executable, "-m", "exufinger", "params", scenario, "--json", "--numerics", "reference"]
     for item in overrides:
         args += ["--set", item]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=120, check=True)

@@ -12,12 +12,14 @@ from pathlib import Path
 from typing import Any, Callable
 
 from exufinger.params import (
+    NUMERICS,
     PRESETS,
     Params,
     default_params,
     drive_tables_from_csv,
     load_params,
     parse_overrides,
+    with_numerics,
     with_overrides,
 )
 from exufinger.simulation import scenarios
@@ -72,6 +74,16 @@ def common_parent() -> argparse.ArgumentParser:
         "Ketchum et al. 1978 and adds the extensor EDC (every choice cited in "
         "src/exufinger/data/physiological.toml)",
     )
+    p.add_argument(
+        "--numerics",
+        choices=list(NUMERICS),
+        default=None,
+        help="numerical methods on top of the starting parameters (--set still wins): 'fast', the packaged "
+        "default (exudyn.symbolic user functions, adaptive steps, Newton tolerance 1e-6, moment-arm ropes wherever "
+        "the routing allows them), or 'reference' (Python user functions, fixed 0.1 ms steps, Newton tolerance "
+        "1e-8, the reeving system), against which the fast ones are verified (every reproduction row within "
+        "0.01 deg and 1 ms); the model is the same",
+    )
     return p
 
 
@@ -84,8 +96,11 @@ def base_params(
     if getattr(args, "params", None) is not None:
         if preset is not None:
             raise CliError("--params and --preset both choose the starting parameters: give one of them")
-        return load_params(args.params)
-    return defaults(preset or fallback)
+        params = load_params(args.params)
+    else:
+        params = defaults(preset or fallback)
+    numerics = getattr(args, "numerics", None)
+    return params if numerics is None else with_numerics(params, numerics)
 
 
 def overrides_of(args: argparse.Namespace) -> dict[str, Any]:

@@ -54,9 +54,7 @@ def rope_model_problems(params: Params) -> list[str]:
     """Why ``simulation.rope_model`` cannot be used with this routing (empty list: it can)."""
     if params.simulation.rope_model != "moment_arm":
         return []
-    refused = [
-        t for t in palmar_tendons(params) if not has_linear_length(tendon_path(params, t), params.tendon[t].crossed())
-    ]
+    refused = [t for t in palmar_tendons(params) if t not in _linear_palmar(params)]
     if not refused:
         return []
     removed = [s for s, present in params.routing.pulleys.items() if not present]
@@ -68,11 +66,18 @@ def rope_model_problems(params: Params) -> list[str]:
 
 
 def moment_arm_tendons(params: Params) -> tuple[str, ...]:
-    """The tendons whose ropes are moment-arm ropes: every one with ``simulation.rope_model = 'moment_arm'``,
-    else the dorsal ones."""
-    if params.simulation.rope_model == "moment_arm":
+    """The tendons whose ropes are moment-arm ropes: every one with ``simulation.rope_model = 'moment_arm'``;
+    with 'auto' the dorsal ones and every palmar one whose path length is linear in the joint angles (a sheave
+    at every crossed joint); with 'reeving' the dorsal ones."""
+    model = params.simulation.rope_model
+    if model == "moment_arm":
         return params.tendons
-    return tuple(t for t in params.tendons if params.tendon[t].side == "dorsal")
+    linear = set(_linear_palmar(params)) if model == "auto" else set()
+    return tuple(t for t in params.tendons if params.tendon[t].side == "dorsal" or t in linear)
+
+
+def _linear_palmar(params: Params) -> list[str]:
+    return [t for t in palmar_tendons(params) if has_linear_length(tendon_path(params, t), params.tendon[t].crossed())]
 
 
 class MomentArmRopes:

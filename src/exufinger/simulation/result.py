@@ -101,7 +101,8 @@ class Result:
         names = list(self.signals)
         header = ",".join(["time [s]"] + [f"{n} [{SIGNAL_UNITS.get(n, '')}]" for n in names])
         data = np.column_stack([self.time] + [self.signals[n] for n in names])
-        lines = [header] + [",".join(f"{v:.9g}" for v in row) for row in data]
+        row_format = ",".join(["%.9g"] * data.shape[1])  # one format per row: the text of f"{v:.9g}", faster
+        lines = [header] + [row_format % tuple(row) for row in data.tolist()]
         return write_atomic(path, "\n".join(lines) + "\n")
 
     def to_json(self, path: str | Path) -> Path:

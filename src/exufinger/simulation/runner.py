@@ -20,6 +20,7 @@ from exufinger.params import (
     brief_repr,
     checked_overrides,
     default_params,
+    with_numerics,
     with_overrides,
 )
 from exufinger.simulation import scenarios
@@ -376,18 +377,25 @@ def simulate(
     overrides: Mapping[str, Any] | None = None,
     *,
     preset: str | None = None,
+    numerics: str | None = None,
     **kw: Any,
 ) -> Result:
     """Run a registered scenario and return its :class:`Result`.
 
     ``params``: the starting parameters, or ``preset``: the name of a packaged preset
-    (:data:`exufinger.params.PRESETS`; default: the scenario's), not both. ``overrides`` are dotted keys
-    (``{"tendon.FDS.speed": 0.03}``); keyword arguments use ``__`` for the dots (``tendon__FDS__speed=0.03``).
+    (:data:`exufinger.params.PRESETS`; default: the scenario's), not both. ``numerics``: 'fast' or 'reference'
+    (:data:`exufinger.params.NUMERICS`) on top of them (None: as they are; the packaged presets have the fast
+    ones). ``overrides`` are dotted keys (``{"tendon.FDS.speed": 0.03}``), applied after ``numerics``;
+    keyword arguments use ``__`` for the dots (``tendon__FDS__speed=0.03``).
     """
     if preset is not None:
         if params is not None:
             raise ParameterError([f"preset = {preset!r} and params: give one of them"])
         params = default_params(preset)
+    if numerics is not None:
+        params = with_numerics(
+            params if params is not None else default_params(scenarios.get(scenario).preset), numerics
+        )
     merged = dict(checked_overrides(overrides))
     keywords = _kwargs_to_overrides(kw)
     twice = sorted(set(merged) & set(keywords))

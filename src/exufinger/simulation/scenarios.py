@@ -174,13 +174,6 @@ register(
 FIG8_CURRENT_MA = ((0.0, 0.0), (3.0, 2.0), (4.0, 2.0), (7.0, 0.0))
 """Paper Fig. 8 caption: stimulation current [mA] ramped linearly to 2 mA over 3 s, held 1 s, ramped down over
 3 s (30 Hz, 300 us pulses; section 2.3)."""
-FAST_NUMERICS = {
-    "simulation.user_functions": "symbolic",
-    "simulation.rope_model": "moment_arm",
-    "simulation.step_control": "adaptive",
-    "simulation.newton_tolerance": 1e-5,
-}
-"""The FMU's numerics (docs/PERFORMANCE.md): the 7 s protocol in about 2 s of wall time."""
 
 
 def rest_within_ranges(params: Params) -> list[float]:
@@ -195,10 +188,9 @@ def rest_within_ranges(params: Params) -> list[float]:
 
 
 def relaxed_run(params: Params, mode: str, tables: dict[str, Any], t_end: float) -> dict[str, Any]:
-    """Overrides of a run from the relaxed posture (:func:`rest_within_ranges`) with the FMU's numerics, driven
-    in ``mode`` by ``tables`` (tendon -> [[t, value], ...]) for the whole ``t_end`` [s] (no stop at 80 deg)."""
+    """Overrides of a run from the relaxed posture (:func:`rest_within_ranges`), driven in ``mode`` by
+    ``tables`` (tendon -> [[t, value], ...]) for the whole ``t_end`` [s] (no stop at 80 deg)."""
     return {
-        **FAST_NUMERICS,
         "drive.mode": mode,
         **{f"drive.{tn}": [list(row) for row in table] for tn, table in tables.items()},
         **{f"initial.{j}_deg": a for j, a in zip(JOINTS, rest_within_ranges(params))},

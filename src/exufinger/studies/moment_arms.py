@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from exufinger.model.build import build_model
-from exufinger.params import JOINTS, ParameterError, Params
+from exufinger.params import JOINTS, ParameterError, Params, with_overrides
 from exufinger.simulation.files import save_figure
 from exufinger.studies.targets import LITERATURE, bounds
 
@@ -30,11 +30,14 @@ DELTA = 1e-5
 
 
 class PathLengths:
-    """Exudyn path length of each tendon at given joint angles, from one built model."""
+    """Exudyn path length of each tendon at given joint angles, from one built model. The palmar tendons are
+    reeving systems in it whatever ``simulation.rope_model`` says: the arms are those of the routing's
+    geometry (which the moment-arm ropes take as linear, and which only the reeving system shows leaving its
+    wrap range)."""
 
     def __init__(self, params: Params):
         self.params = params
-        self.model = build_model(params)
+        self.model = build_model(with_overrides(params, {"simulation.rope_model": "reeving"}))
 
     def length(self, tendon: str, angles_rad) -> float:
         """Path length [m] of ``tendon`` with joint flexion ``angles_rad`` (MCP, PIP, DIP) [rad]."""

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from exufinger.params import JOINTS, Params, default_params
+from exufinger.params import JOINTS, ParameterError, Params, default_params
 from exufinger.simulation import interrupts, scenarios
 from exufinger.simulation.files import ResultFolder, save_figure, write_atomic
 from exufinger.simulation.result import Result
@@ -118,6 +118,20 @@ def _run(args: tuple[str, Params | None, dict[str, Any] | None]) -> Result:
     return r
 
 
+def _time_limit(name: str, params: Params | None, overrides: dict[str, Any] | None) -> float:
+    """The simulated time limit [s] of a job (how long it may run: :func:`run_all` starts the longest first);
+    raises ParameterError if the model would refuse the job, so that no job runs before every one is known
+    to be runnable."""
+    from exufinger.model.build import build_problems
+    from exufinger.simulation.runner import run_problems, scenario_params
+
+    p = scenario_params(name, params, overrides)
+    problems = build_problems(p) or run_problems(p)
+    if problems:
+        raise ParameterError(problems)
+    return p.simulation.t_end
+
+
 def job_label(name: str, overrides: dict[str, Any] | None) -> str:
     """How a job shows in the progress lines: the scenario and, if any, its extra overrides."""
     if not overrides:
@@ -128,17 +142,23 @@ def job_label(name: str, overrides: dict[str, Any] | None) -> str:
 def run_all(
     params: Params | None, jobs: list[tuple[str, dict[str, Any] | None]], workers: int, label: str = "reproduce"
 ) -> list[Result]:
-    """Run ``(scenario, overrides)`` jobs, ``workers`` processes at a time, with a progress line each."""
+    """Run ``(scenario, overrides)`` jobs, ``workers`` processes at a time, with a progress line each; every job
+    is checked before any runs (ParameterError)."""
     t0 = time.perf_counter()
     tasks = [(name, params, ov) for name, ov in jobs]
+    limits = [_time_limit(*task) for task in tasks]
     results: list[Result] = []
     workers = min(workers, len(tasks))  # no more processes than runs
     if workers > 1:
+        # the longest runs first, so that no worker is left with one at the end; results in the jobs' order
+        order = sorted(range(len(tasks)), key=lambda i: -limits[i])
+        by_index: dict[int, Result] = {}
         # leaving the with block for any reason (an error, SIGINT, SIGTERM) terminates the workers
         with multiprocessing.Pool(workers, initializer=interrupts.worker_init) as pool:
-            for k, (r, (name, ov)) in enumerate(zip(pool.imap(_run, tasks), jobs), 1):
-                _progress(label, k, len(tasks), r, job_label(name, ov), t0)
-                results.append(r)
+            for k, (i, r) in enumerate(zip(order, pool.imap(_run, [tasks[i] for i in order])), 1):
+                _progress(label, k, len(tasks), r, job_label(*jobs[i]), t0)
+                by_index[i] = r
+        results = [by_index[i] for i in range(len(tasks))]
     else:
         for k, (task, (name, ov)) in enumerate(zip(tasks, jobs), 1):
             r = _run(task)
