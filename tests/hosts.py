@@ -130,8 +130,10 @@ def run_ecos(exe, fmu, cwd, stop=0.3, debug=False, home=None, env_of=None):
 
 
 def read_ecos_csv(path, instance="instance"):
-    """time and theta_MCP/PIP/DIP [rad] columns of an ecos CSV."""
-    with open(path, newline="") as f:
+    """time and theta_MCP/PIP/DIP [rad] columns of an ecos CSV. Its String columns are read leniently: through
+    fmu-manipulation-toolbox's container they can hold stale bytes (the container hands on the finger's string
+    pointers after the finger's next getString call, when pythonfmu has released them; docs/FMU.md)."""
+    with open(path, newline="", encoding="utf-8", errors="replace") as f:
         rows = list(csv.reader(f))
     head = [h.strip() for h in rows[0]]
     cols = [head.index("time")] + [head.index(f"{instance}::theta_{j}[REAL]") for j in ef.JOINTS]

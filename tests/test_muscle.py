@@ -136,6 +136,15 @@ def test_recruitment_curve_has_threshold_saturation_and_is_monotone():
     assert np.all(np.diff(u) >= 0)
 
 
+def test_recruitment_of_a_number_is_the_array_form_element_for_element():
+    """The scalar path (each sample's call) gives what the array path gives, nan and the infinities included."""
+    currents = [-1.0, 0.0, 0.5, 0.77, 10.25, 20.0, 25.0, math.nan, math.inf, -math.inf, 3, np.float64(0.9)]
+    array = mu.recruitment(np.array(currents, dtype=float), 0.5, 20.0)
+    for c, expected in zip(currents, array):
+        got = mu.recruitment(c, 0.5, 20.0)
+        assert type(got) is float and (got == expected or (math.isnan(got) and math.isnan(expected))), c
+
+
 @pytest.mark.parametrize(
     "overrides, field",
     [

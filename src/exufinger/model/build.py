@@ -598,9 +598,12 @@ def _schedule(params: Params) -> Callable[[str, Any], Any]:
     drive = params.drive
     tables = {tn: np.array(drive.table(tn), dtype=float) for tn in params.tendons}
 
+    columns = {tn: (table[:, 0].copy(), table[:, 1].copy()) for tn, table in tables.items()}
+
     def value(tn: str, t: Any) -> Any:
-        table = tables[tn]
-        return np.interp(t, table[:, 0], table[:, 1])  # linear between the points, held outside
+        times, values = columns[tn]
+        v = np.interp(t, times, values)  # linear between the points, held outside
+        return float(v) if isinstance(t, float) else v
 
     if drive.mode == "stimulation":
         stim = params.stimulation

@@ -150,6 +150,10 @@ def recruitment(current_mA: Any, threshold_mA: float, saturation_mA: float) -> A
     ``threshold_mA``, 1 from ``saturation_mA`` on, a smooth S-curve (cubic smoothstep) between: the sigmoidal
     recruitment curve of electrically stimulated muscle (e.g. Durfee & MacLean 1989, J Biomech Eng 111:296)
     with a threshold and a saturation as its two documented parameters."""
+    if isinstance(current_mA, (float, int)):  # the per-sample call: plain floats, the same arithmetic
+        x = (float(current_mA) - threshold_mA) / (saturation_mA - threshold_mA)
+        x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)  # as np.clip: nan stays nan
+        return x * x * (3.0 - 2.0 * x)
     x = np.clip((np.asarray(current_mA, dtype=float) - threshold_mA) / (saturation_mA - threshold_mA), 0.0, 1.0)
     y = x * x * (3.0 - 2.0 * x)
     return float(y) if y.ndim == 0 else y
