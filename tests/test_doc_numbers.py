@@ -157,16 +157,20 @@ def test_the_relaxed_pip_of_the_stimulation_runs():
 # docs/calibration/calibrations.json (python docs/calibrations.py), the source of the calibration blocks
 
 
-def _calibrations():
+def _docs_script(name):
+    """The script docs/NAME.py as a module, and the record it wrote (its ``OUT``)."""
+    import importlib.util
     import json
-    import sys
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs"))
-    try:
-        import calibrations
-    finally:
-        sys.path.pop(0)
-    return calibrations, json.loads(calibrations.OUT.read_text(encoding="utf-8"))
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "docs" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module, json.loads(module.OUT.read_text(encoding="utf-8"))
+
+
+def _calibrations():
+    return _docs_script("calibrations")
 
 
 def test_the_calibration_record_covers_every_case_and_the_packaged_arms_are_its_fit():
@@ -242,15 +246,7 @@ def test_what_the_page_says_of_the_calibrations():
 
 
 def _population():
-    import json
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs"))
-    try:
-        import population
-    finally:
-        sys.path.pop(0)
-    return population, json.loads(population.OUT.read_text(encoding="utf-8"))
+    return _docs_script("population")
 
 
 def test_the_population_record_is_the_sampler_s_population():
