@@ -236,15 +236,16 @@ def test_leaving_the_routing_range_is_the_same_fault():
 
 def test_fmu_with_a_pulley_removed_needs_the_reeving_ropes():
     """The FMU defaults use the moment-arm ropes: removing a pulley alone is an error state that says what
-    to set; with the reeving ropes set as well the FMU runs."""
+    to set; with the reeving ropes (or 'auto') set as well the FMU runs."""
     core = FmuCore()
     core.set("routing.pulleys.proximal", False)
     with pytest.raises(FmuError) as info:
         core.exit_initialization_mode()
     assert "simulation.rope_model = 'reeving'" in str(info.value) and core.error is not None
-    core = FmuCore()
-    core.set("routing.pulleys.proximal", False)
-    core.set("simulation.rope_model", "reeving")
-    core.exit_initialization_mode()
-    core.do_step(0.0, 1e-3)
-    assert core.time == pytest.approx(1e-3) and core.get("theta_MCP") > 0
+    for rope_model in ("reeving", "auto"):
+        core = FmuCore()
+        core.set("routing.pulleys.proximal", False)
+        core.set("simulation.rope_model", rope_model)
+        core.exit_initialization_mode()
+        core.do_step(0.0, 1e-3)
+        assert core.time == pytest.approx(1e-3) and core.get("theta_MCP") > 0, rope_model

@@ -128,7 +128,8 @@ PARAMETERS: dict[str, tuple[str, str]] = {
         "law on the path length as the linear function of the joint angles that "
         "the joint sheaves give; needs a sheave at every joint a tendon crosses) or "
         "'reeving' (Exudyn's reeving system over the guides and sheaves, needed for "
-        "the pulley-removal experiments)",
+        "the pulley-removal experiments), or 'auto' (moment-arm ropes for the tendons "
+        "whose routing allows them, reeving systems for the others)",
     ),
     "simulation.user_functions": (
         "fixed",

@@ -61,7 +61,7 @@ def rope_model_problems(params: Params) -> list[str]:
     return [
         f"simulation.rope_model = 'moment_arm': the {' and '.join(refused)} path does not cross every joint "
         f"over that joint's sheave (pulleys removed on: {', '.join(removed)}), so its length is not linear "
-        f"in the joint angles; use simulation.rope_model = 'reeving'"
+        f"in the joint angles; use simulation.rope_model = 'reeving' (or 'auto': reeving only where needed)"
     ]
 
 
