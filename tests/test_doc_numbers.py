@@ -276,12 +276,15 @@ def test_the_recorded_fingers_run_again_to_their_recorded_results():
 
 
 def test_what_the_population_page_says():
-    """docs/POPULATION.md's claims in words: no run failed; the damping spread dominates (for the MCP and DIP
-    the strongest correlation is a damping B, with more PIP damping more flexion and more MCP damping less); the
-    length spreads barely matter (|r| below 0.2)."""
+    """docs/POPULATION.md's claims in words: no run failed; every finger flexes all three joints; the PIP's
+    stop angle ends every run; the damping spread dominates (for the MCP and DIP the strongest correlation is a
+    damping B, with more PIP damping more flexion and more MCP damping less); the length spreads barely matter
+    (|r| below 0.2)."""
     _, record = _population()
     st = record["stats"]
     assert st["failed"] == 0 and sum(st["stopped_by"].values()) == st["n"]
+    assert all(st[j]["min"] > 0 for j in ef.JOINTS)  # 'Every finger flexes all three joints'
+    assert st["stopped_by"]["PIP"] == st["n"]  # '... before the PIP reaches 80 deg'
     corr = st["correlation"]
     for j in ("MCP", "DIP"):
         strongest = max(corr, key=lambda k: abs(corr[k][j]))
