@@ -20,7 +20,7 @@ from exufinger.params import Params, default_params, with_overrides
 from exufinger.simulation import scenarios
 from exufinger.simulation.files import write_atomic
 from exufinger.simulation.runner import simulate
-from exufinger.studies.calibrate import FREE, calibrate, parse_order, with_arms
+from exufinger.studies.calibrate import DEFAULT_FIT, FREE, calibrate, parse_order, with_arms
 from exufinger.studies.reproduce import build_rows
 
 OUT = Path(__file__).resolve().parent / "calibration" / "calibrations.json"
@@ -61,18 +61,23 @@ def predictions(params: Params) -> list[dict[str, Any]]:
     return [row.to_json() for row in build_rows(res)]
 
 
+def fitted_to(case: dict[str, Any]) -> tuple[str, ...]:
+    """The scenarios a case is fitted to (``--fit``; default: what the packaged defaults were fitted to)."""
+    return tuple(case.get("fit", DEFAULT_FIT))
+
+
 def run_case(case: dict[str, Any]) -> dict[str, Any]:
     """One calibration and its predictions, as the record calibrations.json holds per case."""
     fit = calibrate(
         case_params(case),
-        scenarios=tuple(case.get("fit", ("fig6-passive",))),
+        scenarios=fitted_to(case),
         start=case.get("start"),
         orders=tuple(parse_order(o) for o in case.get("orders", ())),
     ).to_dict()
     rows = predictions(case_params(case, fit["arms_m"]))
     return {
         "overrides": case["overrides"],
-        "fit": list(case.get("fit", ("fig6-passive",))),
+        "fit": list(fitted_to(case)),
         "order_constraints": fit["orders"],  # constraint -> whether the fit holds it
         **{k: fit[k] for k in ("arms_m", "at_bound", "at_stop", "nfev")},
         "rows": rows,

@@ -67,6 +67,12 @@ def _row(rows: list[dict], scenario: str, quantity: str) -> dict:
     return next(r for r in rows if r["scenario"] == scenario and r["quantity"] == quantity)
 
 
+def _unit(row: dict) -> str:
+    """`` <unit>`` after a row's value, nothing for the units a value carries in itself (a joint, yes/no, a
+    fraction)."""
+    return "" if row["unit"] in ("", "1", "bool", "joint") else f" {row['unit']}"
+
+
 def _signed(value: float, digits: int = 1) -> str:
     return f"{value:+.{digits}f}" if round(value, digits) != 0 else f"{0:.{digits}f}"
 
@@ -113,7 +119,7 @@ def reproduction_results() -> str:
             note = f"; {r['note']}" if r["note"] else ""
             lines.append(
                 f"- {r['scenario']}, {r['quantity']}: {cell(r['model'])} against the paper's {cell(r['paper'])}"
-                f"{'' if r['unit'] in ('joint', 'bool') else ' ' + r['unit']}{note}"
+                f"{_unit(r)}{note}"
             )
     return "\n".join(lines) + "\n"
 
@@ -148,14 +154,7 @@ def _passed(case: dict) -> str:
 
 def _failures(case: dict) -> str:
     failed = [r for r in case["rows"] if not r["pass"]]
-    unit = {"bool": "", "1": "", "": ""}
-    return (
-        "; ".join(
-            f"{r['scenario']} {r['quantity']}: {cell(r['model'])} {unit.get(r['unit'], r['unit'])}".rstrip()
-            for r in failed
-        )
-        or "none"
-    )
+    return "; ".join(f"{r['scenario']} {r['quantity']}: {cell(r['model'])}{_unit(r)}" for r in failed) or "none"
 
 
 def calibration_readings() -> str:
@@ -249,11 +248,16 @@ def population_changes() -> str:
     return "\n".join(lines) + "\n"
 
 
+def _stopping_joint(stats: dict) -> str:
+    """The joint whose stop angle ended most runs of the population."""
+    return max(stats["stopped_by"], key=stats["stopped_by"].get)
+
+
 def population_reading() -> str:
     """Which joint stopped the runs and the 90 % ranges of the others, in words (docs/POPULATION.md)."""
     st = _population()["stats"]
     ran = st["n"] - st["failed"]
-    stopper = max(st["stopped_by"], key=st["stopped_by"].get)
+    stopper = _stopping_joint(st)
     count = st["stopped_by"][stopper]
     who = f"In all {ran} fingers" if count == ran else f"In {count} of {ran} fingers"
     others = [j for j in JOINTS if j != stopper]
@@ -278,7 +282,7 @@ def _sampled_label(key: str) -> str:
 def population_correlation() -> str:
     """Pearson r of each sampled quantity with the net changes, strongest first (docs/POPULATION.md)."""
     st = _population()["stats"]
-    joints = [j for j in JOINTS if j != max(st["stopped_by"], key=st["stopped_by"].get)]
+    joints = [j for j in JOINTS if j != _stopping_joint(st)]
     corr = sorted(st["correlation"].items(), key=lambda kv: -max(abs(kv[1][j]) for j in joints))
     lines = [f"| sampled | {' | '.join(joints)} |", "| --- |" + " --- |" * len(joints)]
     lines += [f"| {_sampled_label(k)} | {' | '.join(f'{r[j]:+.2f}' for j in joints)} |" for k, r in corr]

@@ -18,6 +18,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+from exufinger.params import JOINTS
+
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "population" / "population.json"
 N, SEED, KEPT, NUMERICS = 300, 2002, 3, "fast"
@@ -37,7 +39,6 @@ def record(n: int = N, seed: int = SEED, workers: int = 1) -> dict[str, Any]:
     """Run the population and return the record population.json holds."""
     population = example()
     res = population.run(n=n, seed=seed, workers=workers, numerics=NUMERICS, progress=True)
-    joints = ("MCP", "PIP", "DIP")
     return {
         "n": n,
         "seed": seed,
@@ -49,7 +50,7 @@ def record(n: int = N, seed: int = SEED, workers: int = 1) -> dict[str, Any]:
             {
                 "index": i,
                 "design": res.design[i],
-                "change_deg": {j: row[f"change_{j}_deg"] for j in joints},
+                "change_deg": {j: row[f"change_{j}_deg"] for j in JOINTS},
                 "t_stop": row["t_stop"],
                 "stop_reason": row["stop_reason"],
             }

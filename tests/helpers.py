@@ -31,14 +31,11 @@ def hyperextension_limit_deg(params: ef.Params, joint: str = "MCP") -> float:
     return limit
 
 
-REFERENCE = dict(ef.NUMERICS["reference"])
-"""The reference numerics as overrides. A test that compares one numerical choice with another starts from them,
-so that the packaged (fast) numerics do not put the same choice on both sides."""
-
-
 def on_reference(overrides: dict | None = None) -> dict:
-    """``overrides`` on top of the reference numerics."""
-    return {**REFERENCE, **(overrides or {})}
+    """``overrides`` on top of the reference numerics (``ef.NUMERICS["reference"]``). A test that compares one
+    numerical choice with another starts from them, so that the packaged (fast) numerics do not put the same
+    choice on both sides."""
+    return {**ef.NUMERICS["reference"], **(overrides or {})}
 
 
 def force_steps(params: ef.Params, n: int, forces) -> np.ndarray:

@@ -180,7 +180,7 @@ def test_the_calibration_record_covers_every_case_and_the_packaged_arms_are_its_
     assert list(record) == list(calibrations.CASES)
     for name, case in calibrations.CASES.items():
         assert record[name]["overrides"] == case["overrides"], name
-        assert record[name]["fit"] == list(case.get("fit", ("fig6-passive",))), name
+        assert record[name]["fit"] == list(calibrations.fitted_to(case)), name
     packaged = ef.default_params()
     for t, joints in record["relative, paper"]["arms_m"].items():
         for j, arm in joints.items():

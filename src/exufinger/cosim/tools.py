@@ -138,14 +138,12 @@ def build_fmu(out: str | Path, fmi: int = 2, params: Params | None = None) -> Pa
     ``out`` (a .fmu file or a directory). Returns the FMU path. Raises ParameterError for parameters the
     model cannot be built from (e.g. pulleys removed with the moment-arm ropes of the FMU's numerics)."""
     from exufinger.cosim.variables import fmu_default_params
-    from exufinger.model.build import build_problems
     from exufinger.params import ParameterError
+    from exufinger.simulation.runner import start_problems
 
     params = params if params is not None else fmu_default_params()
-    from exufinger.simulation.runner import run_problems
-
     # the FMU asks to stop at the stop angle by default: a posture already past it is no experiment
-    problems = build_problems(params) or run_problems(params)
+    problems = start_problems(params)
     if problems:
         raise ParameterError(problems)
     with tempfile.TemporaryDirectory(prefix="exufinger-params-") as tmp:

@@ -54,7 +54,8 @@ def rope_model_problems(params: Params) -> list[str]:
     """Why ``simulation.rope_model`` cannot be used with this routing (empty list: it can)."""
     if params.simulation.rope_model != "moment_arm":
         return []
-    refused = [t for t in palmar_tendons(params) if t not in _linear_palmar(params)]
+    linear = _linear_palmar(params)
+    refused = [t for t in palmar_tendons(params) if t not in linear]
     if not refused:
         return []
     removed = [s for s, present in params.routing.pulleys.items() if not present]

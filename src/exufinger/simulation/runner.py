@@ -8,7 +8,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from exufinger.model.build import FingerModel, SimulationError, build_model
+from exufinger.model.build import FingerModel, SimulationError, build_model, build_problems
 from exufinger.model.kinematics import fingertip_xy
 from exufinger.model.routing import RoutingMonitor, beyond_range
 from exufinger.params import (
@@ -323,6 +323,13 @@ def run_problems(params: Params) -> list[str]:
         for j, a in zip(JOINTS, params.initial.angles_deg())
         if j in sim.watched_joints() and a >= sim.stop_angle_deg
     ]
+
+
+def start_problems(params: Params) -> list[str]:
+    """Why a run of ``params`` cannot start, checked before any build: what the model refuses
+    (:func:`~exufinger.model.build.build_problems`) or, if nothing, what the stop rule refuses
+    (:func:`run_problems`)."""
+    return build_problems(params) or run_problems(params)
 
 
 def run_model(model: FingerModel, scenario: str = "custom") -> Result:

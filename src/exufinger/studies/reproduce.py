@@ -118,15 +118,14 @@ def _run(args: tuple[str, Params | None, dict[str, Any] | None]) -> Result:
     return r
 
 
-def _time_limit(name: str, params: Params | None, overrides: dict[str, Any] | None) -> float:
+def _checked_time_limit(name: str, params: Params | None, overrides: dict[str, Any] | None) -> float:
     """The simulated time limit [s] of a job (how long it may run: :func:`run_all` starts the longest first);
-    raises ParameterError if the model would refuse the job, so that no job runs before every one is known
-    to be runnable."""
-    from exufinger.model.build import build_problems
-    from exufinger.simulation.runner import run_problems, scenario_params
+    raises ParameterError if the job cannot start, so that no job runs before every one is known to be
+    runnable."""
+    from exufinger.simulation.runner import scenario_params, start_problems
 
     p = scenario_params(name, params, overrides)
-    problems = build_problems(p) or run_problems(p)
+    problems = start_problems(p)
     if problems:
         raise ParameterError(problems)
     return p.simulation.t_end
@@ -146,7 +145,7 @@ def run_all(
     is checked before any runs (ParameterError)."""
     t0 = time.perf_counter()
     tasks = [(name, params, ov) for name, ov in jobs]
-    limits = [_time_limit(*task) for task in tasks]
+    limits = [_checked_time_limit(*task) for task in tasks]
     results: list[Result] = []
     workers = min(workers, len(tasks))  # no more processes than runs
     if workers > 1:

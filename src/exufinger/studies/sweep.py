@@ -311,13 +311,12 @@ def sweep(
 def _check_design(design: list[dict[str, Any]], scenario: str, base: Params, overrides: dict[str, Any]) -> None:
     """Raise ParameterError naming the first point the model would refuse, before any run (a worker
     reports only simulation faults)."""
-    from exufinger.model.build import build_problems
-    from exufinger.simulation.runner import run_problems, scenario_params
+    from exufinger.simulation.runner import scenario_params, start_problems
 
     for i, point in enumerate(design):
         try:
             point_params = scenario_params(scenario, base, {**overrides, **point})
-            problems = build_problems(point_params) or run_problems(point_params)
+            problems = start_problems(point_params)
         except ParameterError as exc:
             problems = exc.problems
         if problems:
