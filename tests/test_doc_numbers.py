@@ -10,6 +10,7 @@ import pytest
 
 import exufinger as ef
 from exufinger.model.geometry import comparison
+from exufinger.simulation import scenarios
 
 REPRODUCTION = (Path(__file__).resolve().parents[1] / "docs" / "REPRODUCTION.md").read_text(encoding="utf-8")
 
@@ -92,9 +93,7 @@ def test_a_tenfold_damping_at_the_default_stiffness_is_refused_at_once():
 def test_the_damped_runs_change_little_between_da_60_and_600(reference_cache):
     """'Fig. 6, 7 and the sensitivity runs change by less than 0.03 deg between DA = 60 and 600 N s' (at the
     interpolated stop, as the report gives them; on the reference numerics, as the damping table)."""
-    names = ["fig6-passive", "fig7-no-proximal-pulleys"] + [
-        n for n in ef.simulation.scenarios.names() if n.startswith("sens-")
-    ]
+    names = ["fig6-passive", "fig7-no-proximal-pulleys"] + [n for n in scenarios.names() if n.startswith("sens-")]
     for name in names:
         t600, c600 = reference_cache(name).stop_crossing()
         t60, c60 = ef.simulate(name, numerics="reference", overrides={"rope.axial_damping": 60}).stop_crossing()

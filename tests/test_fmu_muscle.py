@@ -8,6 +8,7 @@ from helpers import PAPER_TENDONS
 
 import exufinger as ef
 from exufinger.cosim.variables import fmu_default_params
+from exufinger.model.muscle import recruitment
 from exufinger.simulation.runner import run_params
 
 THETAS = ["theta_MCP", "theta_PIP", "theta_DIP"]
@@ -73,7 +74,7 @@ def test_stimulation_inputs_go_through_the_recruitment_curve(fmus, fmi):
     rows = _run(s, {}, 200)
     s.close()
     stim = fmu_default_params().stimulation
-    excitation = ef.model.muscle.recruitment(6.0, stim.threshold_mA, stim.saturation_mA)
+    excitation = recruitment(6.0, stim.threshold_mA, stim.saturation_mA)
     assert rows[-1, 3] == pytest.approx(excitation, rel=1e-3) and rows[-1, 4] == 0.0  # activation_FDS, _FDP
     assert rows[-1, 9] > 0.1 and rows[-1, 10] == 0.0  # only FDS pulls
 
