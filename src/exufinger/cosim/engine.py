@@ -210,7 +210,7 @@ class FingerCoSim:
             "previous": None if self._previous is None else [self._previous[0], dict(self._previous[1])],
             "stepper": self.stepper.get_state(),
             "last_length": dict(self._sampler.last_length),
-            "joint_state": [v.tolist() for v in self._state],
+            "joint_state": [list(v) for v in self._state],
             "outputs": dict(self.outputs),
         }
 
@@ -236,7 +236,7 @@ class FingerCoSim:
         self.stepper.set_state(state["stepper"])
         self._sampler.last_length = dict(state["last_length"])
         theta, omega = state["joint_state"]
-        self._state = (np.array(theta, dtype=float), np.array(omega, dtype=float))
+        self._state = ([float(a) for a in theta], [float(w) for w in omega])
         self._outputs = dict(state["outputs"])
 
     def _restore_exudyn(self, ex: Mapping[str, Any], t: float) -> None:

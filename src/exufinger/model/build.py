@@ -11,10 +11,11 @@ the scenario runner and the FMU's co-simulation class both use it.
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import exudyn as exu
 import exudyn.graphics as graphics
@@ -157,7 +158,8 @@ class Drive:
                 a = muscle.activation.at(t0)
                 muscle.activation.restore([t0, a, t0, a])
             if schedule is not None:
-                muscle.activation.advance(t1, functools.partial(schedule, tn))
+                times = muscle.activation.excitation_times(t1)
+                muscle.activation.advance(t1, [float(schedule(tn, t)) for t in times])
             else:
                 muscle.activation.advance(t1, muscle.excitation)
 
@@ -224,13 +226,25 @@ class FingerModel:
             self._rotation_indices = (i0, i1, i2)
         return self._rotation_indices
 
-    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Joint flexion angles (MCP, PIP, DIP) [rad] and their rates [rad/s] now."""
+    def coordinates(self) -> tuple[list[float], list[float]]:
+        """The ODE2 coordinates and their rates now (Exudyn's Current configuration), as float lists."""
         sd = self.mbs.systemData
-        q, v = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()
+        return sd.GetODE2Coordinates().tolist(), sd.GetODE2Coordinates_t().tolist()
+
+    def joint_angles(
+        self, coordinates: tuple[list[float], list[float]] | None = None
+    ) -> tuple[list[float], list[float]]:
+        """Joint flexion angles (MCP, PIP, DIP) [rad] and their rates [rad/s] as float lists, now or from
+        :meth:`coordinates` already at hand."""
+        q, v = coordinates if coordinates is not None else self.coordinates()
         i0, i1, i2 = self.rotation_indices()
         r0, r1, r2 = self.reference_rotations
-        return np.array(flexion((r0 + q[i0], r1 + q[i1], r2 + q[i2]))), np.array(flexion((v[i0], v[i1], v[i2])))
+        return flexion((r0 + q[i0], r1 + q[i1], r2 + q[i2])), flexion((v[i0], v[i1], v[i2]))
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint flexion angles (MCP, PIP, DIP) [rad] and their rates [rad/s] now."""
+        theta, omega = self.joint_angles()
+        return np.array(theta), np.array(omega)
 
     def set_posture(self, angles_rad, t: float = 0.0, shortening: dict[str, float] | None = None) -> None:
         """Put the state (the Current and the Visualization configuration, the latter being what Exudyn's
@@ -251,36 +265,39 @@ class FingerModel:
             mbs.systemData.SetODE2Coordinates(q.tolist(), configuration=config)
             mbs.systemData.SetTime(t, configurationType=config)
 
-    def rope_length(self, tendon: str, state: tuple[np.ndarray, np.ndarray] | None = None) -> float:
-        """Current tendon path length [m]; ``state``: the :meth:`joint_state` if already at hand."""
+    def rope_length(self, tendon: str, state: tuple[Any, Any] | None = None) -> float:
+        """Current tendon path length [m]; ``state``: the :meth:`joint_state` (or :meth:`joint_angles`) if
+        already at hand."""
         if tendon not in self.ropes:  # a moment-arm rope
             assert self.moment_arm_ropes is not None
             theta = (state if state is not None else self.joint_state())[0]
             return float(self.moment_arm_ropes.length(tendon, theta))
         return float(self.mbs.GetObjectOutput(self.ropes[tendon], exu.OutputVariableType.Distance))
 
-    def rope_tension(self, tendon: str, state: tuple[np.ndarray, np.ndarray] | None = None) -> float:
+    def rope_tension(self, tendon: str, state: tuple[Any, Any] | None = None) -> float:
         """Current rope force [N] (positive = tension; a slack rope shows at most -regularization_force);
-        ``state``: the :meth:`joint_state` if already at hand."""
+        ``state``: the :meth:`joint_state` (or :meth:`joint_angles`) if already at hand."""
         return self.rope_tensions(state)[tendon]
 
-    def rope_tensions(self, state: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, float]:
-        """The rope force [N] of every tendon (see :meth:`rope_tension`), reading the drive coordinates once."""
-        theta, omega = state if state is not None else self.joint_state()
+    def rope_tensions(
+        self, state: tuple[Any, Any] | None = None, coordinates: tuple[list[float], list[float]] | None = None
+    ) -> dict[str, float]:
+        """The rope force [N] of every tendon (see :meth:`rope_tension`); ``state``: the :meth:`joint_state`
+        (or :meth:`joint_angles`) and ``coordinates``: the :meth:`coordinates`, if already at hand."""
+        theta, omega = state if state is not None else self.joint_angles(coordinates)
         ropes = self.moment_arm_ropes
         out: dict[str, float] = {}
         if ropes is not None:
-            sd = self.mbs.systemData
-            q, v = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()
+            q, v = coordinates if coordinates is not None else self.coordinates()
             for tn in ropes.tendons:
-                k = self._drive_index(tn)
+                k = self.drive_index(tn)
                 out[tn] = float(ropes.tension(tn, theta, omega, q[k], v[k]))
         for tn in self.tendons:
             if tn not in out:
                 out[tn] = float(self.mbs.GetObjectOutput(self.ropes[tn], exu.OutputVariableType.ForceLocal))
         return {tn: out[tn] for tn in self.tendons}
 
-    def _drive_index(self, tendon: str) -> int:
+    def drive_index(self, tendon: str) -> int:
         """ODE2 index of ``tendon``'s drive coordinate."""
         index = self._drive_indices.get(tendon)
         if index is None:
@@ -307,25 +324,29 @@ class FingerModel:
             s = q[self.mbs.GetNodeODE2Index(self.rope_nodes[tendon])]
         return self.initial_path_length[tendon] + self.params.tendon[tendon].slack - s
 
-    def passive_torques(self, t: float, state: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    def passive_torques(self, t: float, state: tuple[Any, Any] | None = None) -> np.ndarray:
         """Passive torque of each joint [N m] now (as the connectors compute it); ``state``: the
-        :meth:`joint_state` if already at hand."""
-        if not self.params.passive.enabled:
-            return np.zeros(3)
-        theta, omega = state if state is not None else self.joint_state()
-        delayed = self.history.delayed(t)
+        :meth:`joint_state` (or :meth:`joint_angles`) if already at hand."""
+        return np.array(self.passive_torque_list(t, state))
+
+    def passive_torque_list(self, t: float, state: tuple[Any, Any] | None = None) -> list[float]:
+        """:meth:`passive_torques` as a list of floats."""
         passive = self.params.passive
-        if self._passive_kernels is None:
+        if not passive.enabled:
+            return [0.0, 0.0, 0.0]
+        theta, omega = state if state is not None else self.joint_angles()
+        delayed = self.history.delayed(t)
+        kernels = self._passive_kernels
+        if kernels is None:
             sign = passive.history_sign
-            self._passive_kernels = [passive_torque.joint_kernel(passive.joint(j), sign) for j in JOINTS]
-        angles = [float(a) for a in theta]
+            kernels = self._passive_kernels = [passive_torque.joint_kernel(passive.joint(j), sign) for j in JOINTS]
+        angles = [float(theta[0]), float(theta[1]), float(theta[2])]
         args = passive_torque.static_arguments(passive, angles)
-        return np.array(
-            [
-                float(kernel(args[i], angles[i], float(omega[i]), float(delayed[i])))
-                for i, kernel in enumerate(self._passive_kernels)
-            ]
-        )
+        return [
+            float(kernels[0](args[0], angles[0], float(omega[0]), float(delayed[0]))),
+            float(kernels[1](args[1], angles[1], float(omega[1]), float(delayed[1]))),
+            float(kernels[2](args[2], angles[2], float(omega[2]), float(delayed[2]))),
+        ]
 
 
 @functools.lru_cache(maxsize=64)
@@ -592,6 +613,29 @@ def _muscle_drives(params: Params, theta0) -> dict[str, MuscleDrive]:
     return out
 
 
+def interpolate(times: Sequence[float], values: Sequence[float], t: float) -> float:
+    """``np.interp(t, times, values)`` for one float ``t`` [s] in the same arithmetic, without numpy's cost
+    per call: linear between the points (``times`` ascending), held outside, the value of the last of
+    equal times at a step."""
+    if t != t:  # nan
+        return t
+    n = len(times)
+    if t < times[0]:
+        return float(values[0])
+    if t > times[-1] or n == 1:
+        return float(values[-1]) if t > times[-1] else float(values[0])
+    j = bisect.bisect_right(times, t) - 1
+    if j >= n - 1 or times[j] == t:
+        return float(values[j])
+    slope = (values[j + 1] - values[j]) / (times[j + 1] - times[j])
+    v = slope * (t - times[j]) + values[j]
+    if v != v:  # as numpy: from the other end, then the equal ends
+        v = slope * (t - times[j + 1]) + values[j + 1]
+        if v != v and values[j] == values[j + 1]:
+            v = values[j]
+    return float(v)
+
+
 def _schedule(params: Params) -> Callable[[str, Any], Any]:
     """The drive tables of ``params`` as ``f(tendon, t)`` for a time or an array of times [s]: tension [N]
     (force drive) or excitation (muscle drives; the stimulation current [mA] through the recruitment curve)."""
@@ -599,11 +643,13 @@ def _schedule(params: Params) -> Callable[[str, Any], Any]:
     tables = {tn: np.array(drive.table(tn), dtype=float) for tn in params.tendons}
 
     columns = {tn: (table[:, 0].copy(), table[:, 1].copy()) for tn, table in tables.items()}
+    lists = {tn: (times.tolist(), values.tolist()) for tn, (times, values) in columns.items()}
 
     def value(tn: str, t: Any) -> Any:
+        if isinstance(t, float):  # (once per sample and activation substep)
+            return interpolate(*lists[tn], t)
         times, values = columns[tn]
-        v = np.interp(t, times, values)  # linear between the points, held outside
-        return float(v) if isinstance(t, float) else v
+        return np.interp(t, times, values)  # linear between the points, held outside
 
     if drive.mode == "stimulation":
         stim = params.stimulation

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -105,16 +105,32 @@ class Activation:
         self.t, self.a = float(t0), float(a0)
         """End [s] of the interval and the activation there."""
 
-    def advance(self, t1: float, excitation: float | Callable[[np.ndarray], np.ndarray]) -> None:
-        """Integrate from :attr:`t` to ``t1`` [s] with ``excitation``: a constant, or a function of an array
-        of times [s] returning the excitations there; [t, t1] becomes the interval :meth:`at` reads."""
+    def _substeps(self, t1: float) -> tuple[int, float]:
+        """Number and length [s] of the RK4 substeps from :attr:`t` to ``t1`` [s]."""
+        n = max(1, math.ceil((t1 - self.t) / self.substep - 1e-9))
+        return n, (t1 - self.t) / n
+
+    def excitation_times(self, t1: float) -> list[float]:
+        """The times [s] at which :meth:`advance` to ``t1`` reads the excitation: every half substep from
+        :attr:`t` to ``t1``."""
+        n, h = self._substeps(t1)
+        t0, half = self.t, 0.5 * h
+        return [t0 + half * k for k in range(2 * n + 1)]
+
+    def advance(self, t1: float, excitation: float | Sequence[float] | Callable[[np.ndarray], np.ndarray]) -> None:
+        """Integrate from :attr:`t` to ``t1`` [s] with ``excitation``: a constant, the excitations at the
+        :meth:`excitation_times`, or a function of an array of times [s] returning the excitations there;
+        [t, t1] becomes the interval :meth:`at` reads."""
         t0, a = self.t, self.a
-        n = max(1, math.ceil((t1 - t0) / self.substep - 1e-9))
-        h = (t1 - t0) / n
+        n, h = self._substeps(t1)
         if callable(excitation):
             e = [float(v) for v in excitation(t0 + 0.5 * h * np.arange(2 * n + 1))]
-        else:
+        elif isinstance(excitation, (int, float)):
             e = [float(excitation)] * (2 * n + 1)
+        else:
+            e = [float(v) for v in excitation]
+            if len(e) != 2 * n + 1:
+                raise ValueError(f"{len(e)} excitations for {2 * n + 1} excitation times")
         ta, td = self.tau_act, self.tau_deact
         for k in range(n):
             e0, em, e1 = e[2 * k], e[2 * k + 1], e[2 * k + 2]

@@ -367,11 +367,16 @@ class RoutingMonitor:
         """None if the posture ``angles`` (MCP, PIP, DIP) [rad] is valid, else (where, what happened).
         Non-finite angles are not judged: that is a diverged solver, for the caller to report."""
         intervals = self.intervals
-        if intervals is not None and all(lo <= angles[k] <= hi for k, (lo, hi) in intervals.items()):
-            self._last_angles = (float(angles[0]), float(angles[1]), float(angles[2]))
-            self.last = {}
-            self.passed_by_intervals = True
-            return None
+        if intervals is not None:
+            for k, (lo, hi) in intervals.items():  # (a loop, not all(): this runs at every sample)
+                if not lo <= angles[k] <= hi:
+                    break
+            else:
+                self._last_angles = (float(angles[0]), float(angles[1]), float(angles[2]))
+                if self.last:
+                    self.last = {}
+                self.passed_by_intervals = True
+                return None
         self.passed_by_intervals = False
         if not all(math.isfinite(a) for a in angles):
             return None

@@ -167,14 +167,25 @@ class SymbolicDrive:
         self.v = {t: esym.Real(f"v_{t}", 0.0) for t in tendons}
         self.force = {t: esym.Real(f"force_{t}", 0.0) for t in tendons}
         self.t0 = esym.Real("t0", 0.0)
+        self._synced: tuple | None = None
+        """The drive's numbers at the last :meth:`sync`."""
 
     def sync(self, drive) -> None:
         """Copy ``drive`` (s0 [m], v [m/s], t0 [s], force [N] per tendon) into the recorded functions."""
+        values = (
+            drive.t0,
+            *(drive.s0[t] for t in self.s0),
+            *(drive.v[t] for t in self.s0),
+            *(drive.force[t] for t in self.s0),
+        )
+        if values == self._synced:  # (once per chunk: most chunks of a run leave the drive as it was)
+            return
         self.t0.SetValue(float(drive.t0))
         for t in self.s0:
             self.s0[t].SetValue(float(drive.s0[t]))
             self.v[t].SetValue(float(drive.v[t]))
             self.force[t].SetValue(float(drive.force[t]))
+        self._synced = values
 
     def bind_length(self, mbs: exu.MainSystem, constraint: int, tendon: str) -> None:
         """Offset s(t) [m] and its rate [m/s] of the CoordinateConstraint that holds ``tendon``'s drive coordinate."""

@@ -23,7 +23,7 @@ import os
 import signal
 import sys
 from types import FrameType
-from typing import TYPE_CHECKING, Iterator
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     import threading
@@ -161,18 +161,29 @@ def install() -> None:
         signal.signal(signum, _handler)
 
 
-@contextlib.contextmanager
-def deferred() -> Iterator[None]:
-    """Inside, an interrupt is only recorded; it is raised on leaving (replacing any other exception)."""
-    global _deferred, _pending
-    _deferred += 1
-    try:
-        yield
-    finally:
+class _Deferral:
+    """The context manager of :func:`deferred` (a class, not a generator: the stepper enters one per chunk)."""
+
+    __slots__ = ()
+
+    def __enter__(self) -> None:
+        global _deferred
+        _deferred += 1
+
+    def __exit__(self, *exc: object) -> None:
+        global _deferred, _pending
         _deferred -= 1
         if not _deferred and _pending is not None:
             signum, _pending = _pending, None
             _raise_for(signum)
+
+
+_DEFERRAL = _Deferral()
+
+
+def deferred() -> _Deferral:
+    """Inside, an interrupt is only recorded; it is raised on leaving (replacing any other exception)."""
+    return _DEFERRAL
 
 
 PR_SET_PDEATHSIG = 1

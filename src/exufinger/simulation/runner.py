@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -94,7 +94,7 @@ class Sampler:
         self._jump = math.pi * min(radii) if radii else math.inf
         self.muscles = tuple(t for t in self.tendons if t in model.drive.muscles)
         """The tendons with a muscle (their muscle signals are recorded)."""
-        self._checked: tuple[np.ndarray, np.ndarray] | None = None
+        self._checked: tuple[list[float], list[float]] | None = None
         self._tensions: dict[str, float] = {}
         """The state :meth:`check` returned last and its rope tensions (reused by :meth:`signals`)."""
         lim = model.params.joint_limits
@@ -105,13 +105,46 @@ class Sampler:
             math.radians(MAX_JOINT_RATE_DEG_S),
         )
         """(lowest angles, highest angles, fastest rate) [rad, rad/s] of a plausible state."""
+        self._tendon_plan = tuple(
+            (
+                tn,
+                model.drive.prescribed(tn),
+                model.initial_path_length[tn],
+                model.params.tendon[tn].slack,
+                model.drive_index(tn),
+            )
+            for tn in self.tendons
+        )
+        """Per tendon: name, shortening prescribed by the drive, initial path length [m], slack [m], ODE2 index
+        of its drive coordinate."""
+        self._muscle_index = tuple(model.drive_index(tn) for tn in self.muscles)
+        self._coordinates: tuple[list[float], list[float]] = ([], [])
+        """The coordinates :meth:`check` read last."""
+        self.names: tuple[str, ...] = (
+            tuple(name for j in JOINTS for name in (f"theta_{j}", f"theta_{j}_deg", f"omega_{j}"))
+            + tuple(
+                f"{k}_{tn}"
+                for tn in self.tendons
+                for k in ("tension", "path_length", "excursion", "shortening", "slack")
+            )
+            + ("tip_x", "tip_y")
+            + tuple(f"torque_passive_{j}" for j in JOINTS)
+            + tuple(
+                f"{k}_{tn}"
+                for tn in self.muscles
+                for k in ("excitation", "activation", "fiber_length", "fiber_velocity", "muscle_force")
+            )
+        )
+        """The signal names, in the order of :meth:`values`."""
 
-    def check(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """The joint angles [rad] and rates [rad/s] now, time ``t`` [s], after the fault checks: the
+    def check(self, t: float) -> tuple[list[float], list[float]]:
+        """The joint angles (MCP, PIP, DIP) [rad] and rates [rad/s] now, as float lists, time ``t`` [s], after
+        the fault checks: the
         posture inside the range the routing can wrap, no rope length jump, a finite state, no rope tension
         above :data:`MAX_TENSION_N`, a plausible posture and rate. Raises SimulationError on a fault."""
         m = self.model
-        theta, omega = m.joint_state()
+        coordinates = self._coordinates = m.coordinates()
+        theta, omega = m.joint_angles(coordinates)
         problem = self._routing.check(theta)
         if problem is not None:
             hint = " (the initial posture: see initial.MCP_deg, initial.PIP_deg, initial.DIP_deg)" if t == 0.0 else ""
@@ -139,7 +172,7 @@ class Sampler:
                 self.last_length[tn] = length
         if not math.isfinite(theta[0] + theta[1] + theta[2] + omega[0] + omega[1] + omega[2]):  # nan and inf propagate
             raise SimulationError(f"non-finite state at t = {t:.4f} s (solver diverged)", time=t)
-        self._check_tensions(t, theta, omega)
+        self._check_tensions(t, theta, omega, coordinates)
         lo, hi, rate = self._bounds
         self._checked = (theta, omega)
         if (
@@ -153,10 +186,10 @@ class Sampler:
             self._refuse_unphysical(t, theta, omega)
         return self._checked
 
-    def _check_tensions(self, t: float, theta, omega) -> None:
+    def _check_tensions(self, t: float, theta, omega, coordinates) -> None:
         """SimulationError if a rope carries more than :data:`MAX_TENSION_N`; keeps the tensions for
         :meth:`signals` of the same instant."""
-        self._tensions = self.model.rope_tensions((theta, omega))
+        self._tensions = self.model.rope_tensions((theta, omega), coordinates)
         for tn, tension in self._tensions.items():
             if tension > MAX_TENSION_N:
                 raise SimulationError(
@@ -198,46 +231,55 @@ class Sampler:
                     where=j,
                 )
 
-    def signals(self, t: float, state: tuple[np.ndarray, np.ndarray]) -> dict[str, float]:
+    def signals(self, t: float, state: tuple[Sequence[float], Sequence[float]]) -> dict[str, float]:
         """Every signal now, time ``t`` [s], from the :meth:`check` result ``state`` of this instant."""
+        return dict(zip(self.names, self.values(t, state)))
+
+    def values(self, t: float, state: tuple[Sequence[float], Sequence[float]]) -> list[float]:
+        """The signals of :meth:`signals` as a list in the order of :attr:`names` (what the recorder keeps:
+        this runs once per sample)."""
         m = self.model
-        theta, omega = state
-        tensions = self._tensions if state is self._checked else m.rope_tensions(state)
-        row: dict[str, float] = {}
-        for i, j in enumerate(JOINTS):
-            row[f"theta_{j}"] = float(theta[i])
-            row[f"theta_{j}_deg"] = math.degrees(theta[i])
-            row[f"omega_{j}"] = float(omega[i])
-        for tn in self.tendons:
+        if state is self._checked:
+            th, om = state
+            tensions = self._tensions
+            q, v = self._coordinates
+        else:
+            th, om = [float(a) for a in state[0]], [float(w) for w in state[1]]
+            tensions = m.rope_tensions((th, om))
+            state = (th, om)
+            q, v = m.coordinates()
+        degrees = math.degrees
+        row = [th[0], degrees(th[0]), om[0], th[1], degrees(th[1]), om[1], th[2], degrees(th[2]), om[2]]
+        drive = m.drive
+        for tn, prescribed, initial, slack, k in self._tendon_plan:
             length = m.rope_length(tn, state)
             tension = tensions[tn]
-            row[f"tension_{tn}"] = tension
-            row[f"path_length_{tn}"] = length
-            row[f"excursion_{tn}"] = m.initial_path_length[tn] - length
-            if m.drive.prescribed(tn):
-                row[f"shortening_{tn}"] = m.drive.shortening(tn, t)
-            else:
-                row[f"shortening_{tn}"] = (
-                    m.initial_path_length[tn] + m.params.tendon[tn].slack - m.rope_rest_length(tn, t)
+            if prescribed:
+                shortening = drive.s0[tn] + drive.v[tn] * (t - drive.t0)  # Drive.shortening, inlined
+            else:  # the drive coordinate: FingerModel.rope_rest_length, inlined
+                shortening = initial + slack - (initial + slack - q[k])
+            row += (tension, length, initial - length, shortening, 1.0 if tension <= SLACK_TENSION else 0.0)
+        row += fingertip_xy(m.params, th)
+        row += m.passive_torque_list(t, state)
+        if self.muscles:
+            pulling = drive.mode in MUSCLE_MODES
+            for tn, k in zip(self.muscles, self._muscle_index):
+                muscle = drive.muscles[tn]
+                # the shortening and its rate: FingerModel.drive_coordinate, inlined
+                s, s_t = (
+                    (drive.shortening(tn, t), drive.shortening_rate(tn, t)) if drive.prescribed(tn) else (q[k], v[k])
                 )
-            row[f"slack_{tn}"] = 1.0 if tension <= SLACK_TENSION else 0.0
-        row["tip_x"], row["tip_y"] = fingertip_xy(m.params, theta)
-        tau = m.passive_torques(t, state)
-        for i, j in enumerate(JOINTS):
-            row[f"torque_passive_{j}"] = float(tau[i])
-        pulling = m.drive.mode in MUSCLE_MODES
-        for tn in self.muscles:
-            muscle = m.drive.muscles[tn]
-            s, s_t = m.drive_coordinate(tn, t)
-            # the fibres follow the rope's end in every drive; the muscle pulls only in the muscle drives
-            lm, vm, _ = muscle.law.fiber(muscle.length0 - s, -s_t)
-            row[f"excitation_{tn}"] = m.drive.excitation(tn, t)
-            row[f"activation_{tn}"] = muscle.activation.at(t) if pulling else 0.0
-            row[f"fiber_length_{tn}"] = lm
-            row[f"fiber_velocity_{tn}"] = vm
-            row[f"muscle_force_{tn}"] = muscle.force(t, s, s_t) if pulling else 0.0
+                # the fibres follow the rope's end in every drive; the muscle pulls only in the muscle drives
+                lm, vm, _ = muscle.law.fiber(muscle.length0 - s, -s_t)
+                row += (
+                    drive.excitation(tn, t),
+                    muscle.activation.at(t) if pulling else 0.0,
+                    lm,
+                    vm,
+                    muscle.force(t, s, s_t) if pulling else 0.0,
+                )
         # (nan and inf propagate through the sum; it overflows only where a value is near the float range)
-        if not math.isfinite(sum(row.values())) and not all(math.isfinite(v) for v in row.values()):
+        if not math.isfinite(sum(row)) and not all(math.isfinite(v) for v in row):
             raise SimulationError(f"non-finite state at t = {t:.4f} s (solver diverged)", time=t)
         return row
 
@@ -248,26 +290,40 @@ class Sampler:
 
 
 class Recorder:
-    """Samples a model's signals (:class:`Sampler`) into lists."""
+    """Samples a model's signals (:class:`Sampler`) into a list of rows."""
 
     def __init__(self, model: FingerModel):
         self.model = model
         self.sampler = Sampler(model)
         self.time: list[float] = []
-        self.rows: dict[str, list[float]] = {}
+        self.values: list[list[float]] = []
+        """One row per sample, in the order of the sampler's ``names``."""
+        self._index = {name: i for i, name in enumerate(self.sampler.names)}
 
-    def sample(self, t: float) -> dict[str, float]:
-        row = self.sampler.measure(t)
+    def sample(self, t: float) -> list[float]:
+        """Check and record the signals at time ``t`` [s] (:meth:`Sampler.check`); the row recorded."""
+        sampler = self.sampler
+        row = sampler.values(t, sampler.check(t))
         self.time.append(t)
-        for k, v in row.items():
-            self.rows.setdefault(k, []).append(v)
+        self.values.append(row)
         return row
 
+    def index(self, name: str) -> int:
+        """Position of signal ``name`` in a recorded row."""
+        return self._index[name]
+
+    def column(self, name: str) -> list[float]:
+        """Signal ``name`` at every recorded sample."""
+        i = self._index[name]
+        return [row[i] for row in self.values]
+
     def result(self, scenario: str, stop_reason: str, params: Params, meta: dict | None = None) -> Result:
+        names = self.sampler.names
+        table = np.array(self.values, dtype=float).reshape(len(self.values), len(names)).T.copy()
         return Result(
             scenario=scenario,
             time=np.array(self.time),
-            signals={k: np.array(v) for k, v in self.rows.items()},
+            signals=dict(zip(names, table)),
             stop_reason=stop_reason,
             params=params,
             meta=meta or {},
@@ -290,10 +346,10 @@ def run_params(
 
 def _last_state(rec: Recorder) -> str:
     """The last recorded sample in words, for a failure that names no joint or tendon itself."""
-    r = rec.rows
-    angles = ", ".join(f"{j} {r[f'theta_{j}_deg'][-1]:.1f}" for j in JOINTS)
+    last = rec.values[-1]
+    angles = ", ".join(f"{j} {last[rec.index(f'theta_{j}_deg')]:.1f}" for j in JOINTS)
     # a slack rope carries at most the regularisation force in compression: shown as 0
-    tensions = ", ".join(f"{tn} {max(0.0, r[f'tension_{tn}'][-1]):.3g}" for tn in rec.sampler.tendons)
+    tensions = ", ".join(f"{tn} {max(0.0, last[rec.index(f'tension_{tn}')]):.3g}" for tn in rec.sampler.tendons)
     return f"last sample at t = {rec.time[-1]:.4f} s: {angles} deg, tension {tensions} N"
 
 
@@ -301,7 +357,7 @@ def _check_overshoot(rec: Recorder, sim: Any) -> None:
     """SimulationError if a watched joint passed the stop angle by more than :data:`STOP_OVERSHOOT_DEG` in
     the last output interval (the stop time is then not resolved)."""
     for j in sim.watched_joints():
-        angles = rec.rows[f"theta_{j}_deg"]
+        angles = rec.column(f"theta_{j}_deg")
         past = angles[-1] - sim.stop_angle_deg
         if past > STOP_OVERSHOOT_DEG and (len(angles) < 2 or angles[-2] < sim.stop_angle_deg):
             raise SimulationError(
@@ -346,11 +402,12 @@ def run_model(model: FingerModel, scenario: str = "custom") -> Result:
         raise ParameterError(problems)
     try:
         rec.sample(0.0)
+        angle = [rec.index(f"theta_{j}") for j in JOINTS]
         for k in range(1, n_out + 1):
             t = k * sim.output_interval
             stepper.advance(t)
             row = rec.sample(stepper.t)
-            if sim.stop_reached([row[f"theta_{j}"] for j in JOINTS]):
+            if sim.stop_reached([row[angle[0]], row[angle[1]], row[angle[2]]]):
                 reason = "stop_angle"
                 _check_overshoot(rec, sim)
                 break
@@ -358,7 +415,11 @@ def run_model(model: FingerModel, scenario: str = "custom") -> Result:
         # ever taut means nothing pulled the finger
         # (in the force and muscle drives a run without tension is a result: the commands were zero)
         shortened = [tn for tn in model.tendons if model.drive.prescribed(tn)]
-        if shortened and reason == "t_end" and all(max(rec.rows[f"tension_{tn}"]) <= SLACK_TENSION for tn in shortened):
+        if (
+            shortened
+            and reason == "t_end"
+            and all(max(rec.column(f"tension_{tn}")) <= SLACK_TENSION for tn in shortened)
+        ):
             ropes = ", ".join(
                 f"{tn} (slack {1e3 * params.tendon[tn].slack:g} mm, shortening speed {params.tendon[tn].speed:g} m/s)"
                 for tn in shortened

@@ -85,6 +85,8 @@ class Stepper:
         """Largest step [s] (fixed step control) or the step size the next chunk starts from (adaptive)."""
         self.t = 0.0
         self.adaptive = p.step_control == "adaptive"
+        self._muscles = model.drive.mode in MUSCLE_MODES
+        """A muscle drive: chunks of at most MUSCLE_CHUNK, each with its activation interval."""
         self.error = 0.0
         """Adaptive steps: local error estimate [rad] of the last chunk."""
         self.keep_jacobian = False
@@ -93,6 +95,8 @@ class Stepper:
         """Steps taken so far."""
         self._first_step = False
         self._h_last = 0.0
+        self._h_set = math.nan
+        """The step size last given to the solver's step-size fields (nan: set them at the next chunk)."""
         self._acc_previous: tuple[float, float, float] | None = None
         self._da_max = 0.0
         sd = mbs.systemData
@@ -128,6 +132,8 @@ class Stepper:
         # solver that outlives its system crashes the process when both are freed at exit
         stepper = weakref.ref(self)
 
+        i0, i1, i2 = rotation
+
         def pre_step(mbs_, t):
             # one Python call per step
             me = stepper()
@@ -136,19 +142,16 @@ class Stepper:
                 if me.keep_jacobian:  # SolveSteps has just requested a new Jacobian: withdraw the request
                     me.solver.conv.jacobianUpdateRequested = False
             if adaptive:
-                a = sd.GetODE2Coordinates_tt(start)
-                me._track_acceleration((a[rotation[0]], a[rotation[1]], a[rotation[2]]))
+                a = sd.GetODE2Coordinates_tt(start).tolist()
+                me._track_acceleration((a[i0], a[i1], a[i2]))
             if passive:
                 # record the state this step starts from (where the previous step ended; the same numbers
                 # as FingerModel.joint_state), then look up t - delay for the coming step
-                q = sd.GetODE2Coordinates(start)
-                history.record(
-                    sd.GetTime(start),
-                    flexion((ref[0] + q[rotation[0]], ref[1] + q[rotation[1]], ref[2] + q[rotation[2]])),
-                )
-                history.current_delayed = history.delayed(t)
+                q = sd.GetODE2Coordinates(start).tolist()
+                history.record(sd.GetTime(start), flexion((ref[0] + q[i0], ref[1] + q[i1], ref[2] + q[i2])))
+                delayed = history.current_delayed = history.delayed(t)
                 if symbolic is not None:
-                    symbolic.set_delayed(history.current_delayed)
+                    symbolic.set_delayed(delayed)
             return True
 
         return pre_step
@@ -180,18 +183,20 @@ class Stepper:
         self.solver.InitializeSolverInitialConditions(self.model.mbs, self.settings)
         self.keep_jacobian = False
         self._acc_previous = None
+        self._h_set = math.nan
 
     def advance(self, t_target: float) -> None:
         """Integrate from the current time to ``t_target`` [s] (see the class docstring for the steps). In the
         muscle drives in chunks of at most :data:`MUSCLE_CHUNK`, each with its own activation interval."""
-        if isinstance(t_target, bool) or not isinstance(t_target, (int, float)) or not math.isfinite(t_target):
+        number = type(t_target) is float or (isinstance(t_target, (int, float)) and not isinstance(t_target, bool))
+        if not number or not math.isfinite(t_target):
             from exufinger.params import ParameterError
 
             raise ParameterError([f"t_target = {t_target!r}: expected a finite time in s"])
         span = t_target - self.t
         if span <= 1e-12:
             return
-        if self.model.drive.mode in MUSCLE_MODES and span > MUSCLE_CHUNK * (1 + 1e-9):
+        if self._muscles and span > MUSCLE_CHUNK * (1 + 1e-9):
             start, parts = self.t, math.ceil(span / MUSCLE_CHUNK - 1e-9)
             for k in range(1, parts):
                 self._advance(start + span * k / parts)
@@ -205,23 +210,27 @@ class Stepper:
         it.startTime = self.t
         it.endTime = t_target
         it.numberOfSteps = n
-        # every chunk: the solver changes its step sizes while it steps (set all three, or a restored state
-        # would not continue bit for bit)
-        it.currentStepSize = it.maxStepSize = it.initialStepSize = h
+        # the solver changes its step size when it must reduce a step: then set all three again (or a
+        # restored state would not continue bit for bit)
+        if h != self._h_set or it.currentStepSize != h:
+            it.currentStepSize = it.maxStepSize = it.initialStepSize = h
+            self._h_set = h
         if abs(h - self._h_last) > 1e-9 * h:
             self.keep_jacobian = False  # the Jacobian depends on the step size (not on its last bits)
-        if self.model.symbolic_drive is not None:  # the delayed angles are set by the pre-step function
-            self.model.symbolic_drive.sync(self.model.drive)
-        self.model.drive.prepare(self.t, t_target)  # the muscles' activation over the chunk
-        if self.model.symbolic_muscles is not None:
-            self.model.symbolic_muscles.sync(self.model.drive)
+        model = self.model
+        if model.symbolic_drive is not None:  # the delayed angles are set by the pre-step function
+            model.symbolic_drive.sync(model.drive)
+        if self._muscles:
+            model.drive.prepare(self.t, t_target)  # the muscles' activation over the chunk
+            if model.symbolic_muscles is not None:
+                model.symbolic_muscles.sync(model.drive)
         iterations = it.newtonStepsCount
         self._first_step = True
         self._da_max = 0.0
         # an interrupt waits for the solver: raised in a Python user function, Exudyn would call it a failure
         with interrupts.deferred():
             try:
-                ok = self.solver.SolveSteps(self.model.mbs, self.settings)
+                ok = self.solver.SolveSteps(model.mbs, self.settings)
                 detail = "" if ok else self.solver.GetErrorString()
             except exu.ExudynError as exc:  # e.g. a rope geometry the reeving system cannot evaluate
                 ok, detail = False, str(exc)
@@ -237,7 +246,7 @@ class Stepper:
         self._h_last = h
         self.keep_jacobian = self.reuse_jacobian and it.newtonStepsCount - iterations <= JACOBIAN_REUSE_ITERATIONS * n
         if self.adaptive:
-            a = self._sd.GetODE2Coordinates_tt()
+            a = self._sd.GetODE2Coordinates_tt().tolist()
             r = self._rotation
             self._track_acceleration((a[r[0]], a[r[1]], a[r[2]]))
             self.error = self._zx * h * h * self._da_max
@@ -260,6 +269,7 @@ class Stepper:
         acc = state["acc_previous"]
         self._acc_previous = None if acc is None else tuple(acc)
         self.keep_jacobian = False
+        self._h_set = math.nan
 
     def finalize(self) -> None:
         self.solver.FinalizeSolver(self.model.mbs, self.settings)

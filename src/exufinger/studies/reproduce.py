@@ -14,7 +14,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -139,31 +139,43 @@ def job_label(name: str, overrides: dict[str, Any] | None) -> str:
 
 
 def run_all(
-    params: Params | None, jobs: list[tuple[str, dict[str, Any] | None]], workers: int, label: str = "reproduce"
+    params: Params | None,
+    jobs: list[tuple[str, dict[str, Any] | None]],
+    workers: int,
+    label: str = "reproduce",
+    on_result: Callable[[int, Result], None] | None = None,
 ) -> list[Result]:
     """Run ``(scenario, overrides)`` jobs, ``workers`` processes at a time, with a progress line each; every job
-    is checked before any runs (ParameterError)."""
+    is checked before any runs (ParameterError). ``on_result(index, result)`` is called in this process as
+    each job ends, in the order they end (e.g. to draw a figure while the other jobs run); the results are
+    returned in the jobs' order."""
     t0 = time.perf_counter()
     tasks = [(name, params, ov) for name, ov in jobs]
     limits = [_checked_time_limit(*task) for task in tasks]
-    results: list[Result] = []
+    by_index: dict[int, Result] = {}
+
+    def done(k: int, i: int, r: Result) -> None:
+        _progress(label, k, len(tasks), r, job_label(*jobs[i]), t0)
+        by_index[i] = r
+        if on_result is not None:
+            on_result(i, r)
+
     workers = min(workers, len(tasks))  # no more processes than runs
     if workers > 1:
-        # the longest runs first, so that no worker is left with one at the end; results in the jobs' order
+        # the longest runs first, so that no worker is left with one at the end
         order = sorted(range(len(tasks)), key=lambda i: -limits[i])
-        by_index: dict[int, Result] = {}
         # leaving the with block for any reason (an error, SIGINT, SIGTERM) terminates the workers
         with multiprocessing.Pool(workers, initializer=interrupts.worker_init) as pool:
-            for k, (i, r) in enumerate(zip(order, pool.imap(_run, [tasks[i] for i in order])), 1):
-                _progress(label, k, len(tasks), r, job_label(*jobs[i]), t0)
-                by_index[i] = r
-        results = [by_index[i] for i in range(len(tasks))]
+            for k, (i, r) in enumerate(pool.imap_unordered(_indexed_run, [(i, tasks[i]) for i in order]), 1):
+                done(k, i, r)
     else:
-        for k, (task, (name, ov)) in enumerate(zip(tasks, jobs), 1):
-            r = _run(task)
-            _progress(label, k, len(tasks), r, job_label(name, ov), t0)
-            results.append(r)
-    return results
+        for k, task in enumerate(tasks, 1):
+            done(k, k - 1, _run(task))
+    return [by_index[i] for i in range(len(tasks))]
+
+
+def _indexed_run(args: tuple[int, tuple[str, Params | None, dict[str, Any] | None]]) -> tuple[int, Result]:
+    return args[0], _run(args[1])
 
 
 def _progress(label: str, k: int, n: int, r: Result, job: str, t0: float) -> None:
@@ -471,7 +483,17 @@ def _mark_paper(ax, r: Result, target: dict[str, float] | None) -> None:
     ax.legend(fontsize=8)
 
 
-def write_figures(res: dict[str, Result], rows: list[Row], out: Path) -> list[Path]:
+RUN_FIGURES = {
+    "fig5-no-passive": "Fig. 5",
+    "fig6-passive": "Fig. 6",
+    "fig7-no-proximal-pulleys": "Fig. 7",
+    "fig8-stimulation": "Fig. 8",
+}
+"""The figures of one run each, by scenario, with the figure of the paper they compare with."""
+
+
+def write_run_figure(r: Result, out: Path) -> Path:
+    """The figure of run ``r`` (one of :data:`RUN_FIGURES`) as ``out/<scenario>.png``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -479,25 +501,28 @@ def write_figures(res: dict[str, Result], rows: list[Row], out: Path) -> list[Pa
 
     from exufinger.visual import draw_posture, plot_angles
 
-    paper = {"fig6-passive": PAPER_FIG6, "fig5-no-passive": PAPER_FIG5}
-    paths = []
-    for name, fig_label in (
-        ("fig5-no-passive", "Fig. 5"),
-        ("fig6-passive", "Fig. 6"),
-        ("fig7-no-proximal-pulleys", "Fig. 7"),
-    ):
-        r = res[name]
-        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1.4, 1]})
-        plot_angles(r, ax=ax1)
-        _mark_paper(ax1, r, paper.get(name))
-        ax1.set_title(f"{name} (paper {fig_label})")
-        draw_posture(r.params, np.radians([r.angles_deg(-1)[j] for j in JOINTS]), ax=ax2)
-        ax2.set_title(f"posture at t = {r.t_stop:.3f} s")
-        fig.tight_layout()
-        paths.append(save_figure(fig, out / f"{name}.png"))
-        plt.close(fig)
-    if "fig8-stimulation" in res:
-        paths.append(_stimulation_figure(res["fig8-stimulation"], out / "fig8-stimulation.png"))
+    name = r.scenario
+    if name == "fig8-stimulation":
+        return _stimulation_figure(r, out / f"{name}.png")
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1.4, 1]})
+    plot_angles(r, ax=ax1)
+    _mark_paper(ax1, r, {"fig6-passive": PAPER_FIG6, "fig5-no-passive": PAPER_FIG5}.get(name))
+    ax1.set_title(f"{name} (paper {RUN_FIGURES[name]})")
+    draw_posture(r.params, np.radians([r.angles_deg(-1)[j] for j in JOINTS]), ax=ax2)
+    ax2.set_title(f"posture at t = {r.t_stop:.3f} s")
+    fig.tight_layout()
+    path = save_figure(fig, out / f"{name}.png")
+    plt.close(fig)
+    return path
+
+
+def write_sensitivity_figure(rows: list[Row], out: Path) -> Path:
+    """The sensitivity rows, paper beside model, as ``out/sensitivity.png``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     sens = [row for row in rows if row.scenario.startswith("sens-")]
     fig, ax = plt.subplots(figsize=(8, 4))
     x = np.arange(len(sens))
@@ -509,9 +534,9 @@ def write_figures(res: dict[str, Result], rows: list[Row], out: Path) -> list[Pa
     ax.set_title("Sensitivity: +50 % passive torque or joint radius")
     ax.legend()
     fig.tight_layout()
-    paths.append(save_figure(fig, out / "sensitivity.png"))
+    path = save_figure(fig, out / "sensitivity.png")
     plt.close(fig)
-    return paths
+    return path
 
 
 def _stimulation_figure(r: Result, path: Path) -> Path:
@@ -654,12 +679,23 @@ def reproduce(
     names = [n for group in PAPER_GROUPS for n in scenarios.names(group)]
     jobs: list[tuple[str, dict[str, Any] | None]] = [(n, None) for n in names]
     jobs += ambiguity_jobs()
-    results = run_all(base, jobs, workers)
-    res = {r.scenario: r for r in results[: len(names)]}
-    rows = build_rows(res)
-    amb = ambiguity_rows(results[len(names) :])
     with output as folder:
-        figs = write_figures(res, rows, folder) if figures else []
+        drawn: dict[str, Path] = {}
+
+        def early(i: int, r: Result) -> None:
+            # while the other runs go on: a run's CSV and its figure
+            if i < len(names):
+                r.to_csv(folder / "runs" / f"{r.scenario}.csv")
+                if figures and r.scenario in RUN_FIGURES:
+                    drawn[r.scenario] = write_run_figure(r, folder)
+
+        results = run_all(base, jobs, workers, on_result=early)
+        res = {r.scenario: r for r in results[: len(names)]}
+        rows = build_rows(res)
+        amb = ambiguity_rows(results[len(names) :])
+        if figures:
+            drawn["sensitivity"] = write_sensitivity_figure(rows, folder)
+        figs = [drawn[name] for name in FIGURES if name in drawn]
         elapsed = round(time.perf_counter() - t0, 1)  # the same number in the report and the record
         write_atomic(folder / "REPORT.md", report_markdown(rows, amb, base, elapsed, figs))
         stimulation = {
@@ -672,6 +708,4 @@ def reproduce(
             "elapsed_s": elapsed,
         }
         write_atomic(folder / "reproduction.json", json.dumps(record, indent=2) + "\n")
-        for name, r in res.items():
-            r.to_csv(folder / "runs" / f"{name}.csv")
     return rows
