@@ -31,30 +31,34 @@ class Chain:
         self.mass = np.array([seg[s]["mass"] for s in PHALANGES])
         self.inertia = np.array([seg[s]["inertia"] for s in PHALANGES])
         self.com = np.array([seg[s]["com"] for s in PHALANGES])
+        self._floats = tuple(tuple(a.tolist()) for a in (self.mass, self.inertia, self.com, self.length))
+        """mass, inertia, com, length as float tuples (what the right-hand side reads)."""
 
     def mass_matrix_and_bias(self, theta, omega) -> tuple[np.ndarray, np.ndarray]:
         """M(theta) [kg m^2] and the velocity term sum_k m_k J_k^T g_k [N m]."""
-        M = np.zeros((3, 3))
-        bias = np.zeros(3)
+        mass, inertia, com, length = self._floats
+        M = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+        bias = [0.0, 0.0, 0.0]
         origins = []  # joint centres, proximal to distal
         x = y = phi = phi_t = 0.0
         gx = gy = 0.0  # centripetal acceleration of the current joint centre
         for k in range(3):
             origins.append((x, y))
-            phi -= theta[k]
-            phi_t -= omega[k]
+            phi -= float(theta[k])
+            phi_t -= float(omega[k])
             c, s = math.cos(phi), math.sin(phi)
-            px, py = x + self.com[k] * c, y + self.com[k] * s
-            g = (gx - self.com[k] * c * phi_t**2, gy - self.com[k] * s * phi_t**2)
+            px, py = x + com[k] * c, y + com[k] * s
+            g = (gx - com[k] * c * phi_t**2, gy - com[k] * s * phi_t**2)
             # d p_k / d theta_i = -z x (p_k - O_i) for i <= k: flexing joint i turns phalanx k about O_i
             J = [(py - oy, -(px - ox)) for ox, oy in origins]
             for i in range(k + 1):
-                bias[i] += self.mass[k] * (J[i][0] * g[0] + J[i][1] * g[1])
+                bias[i] += mass[k] * (J[i][0] * g[0] + J[i][1] * g[1])
+                row = M[i]
                 for j in range(k + 1):
-                    M[i, j] += self.mass[k] * (J[i][0] * J[j][0] + J[i][1] * J[j][1]) + self.inertia[k]
-            x, y = x + self.length[k] * c, y + self.length[k] * s
-            gx, gy = gx - self.length[k] * c * phi_t**2, gy - self.length[k] * s * phi_t**2
-        return M, bias
+                    row[j] += mass[k] * (J[i][0] * J[j][0] + J[i][1] * J[j][1]) + inertia[k]
+            x, y = x + length[k] * c, y + length[k] * s
+            gx, gy = gx - length[k] * c * phi_t**2, gy - length[k] * s * phi_t**2
+        return np.array(M), np.array(bias)
 
     def kinetic_energy(self, theta, omega) -> float:
         """Kinetic energy [J]."""
@@ -105,8 +109,18 @@ class PassiveTorques:
         return out
 
     def torques(self, theta, omega, theta_delayed) -> np.ndarray:
-        """Passive torque of each joint [N m], positive flexing."""
-        return self.parts(theta, omega, theta_delayed).sum(axis=1)
+        """Passive torque of each joint [N m], positive flexing: the sum of :meth:`parts` (on floats)."""
+        if not self.enabled:
+            return np.zeros(3)
+        out = []
+        for j, jp in enumerate(self.joints):
+            scale = jp["scale"]
+            delta = self.sign * (float(theta_delayed[j]) - float(theta[j]))
+            static = scale * _poly(jp["static"], self.static_argument(theta, j))
+            damping = scale * (-jp["damping"] * float(omega[j]))
+            history = scale * (-_poly(jp["stiffness"], float(theta[j])) * delta)
+            out.append(static + damping + history)
+        return np.array(out)
 
 
 class Rope:

@@ -16,7 +16,7 @@ import numpy as np
 from scipy import integrate
 
 from .dynamics import Chain, PassiveTorques, Rope
-from .geometry import JOINTS, path_geometry
+from .geometry import JOINTS, TendonPath
 
 TENDONS = ("FDS", "FDP")
 
@@ -59,7 +59,8 @@ class Finger:
         self.theta0 = np.radians([p["initial"][f"{j}_deg"] for j in JOINTS])
         self.speed = {t: float(p["tendon"][t]["speed"]) for t in TENDONS}
         self.slack = {t: float(p["tendon"][t]["slack"]) for t in TENDONS}
-        self.initial_length = {t: path_geometry(export, t, self.theta0)[0] for t in TENDONS}
+        self.paths = {t: TendonPath(export, t) for t in TENDONS}
+        self.initial_length = {t: self.paths[t].geometry(self.theta0)[0] for t in TENDONS}
         self.history = History(self.theta0, self.passive.delay)
 
     def rest_length(self, tendon: str, t: float) -> float:
@@ -68,7 +69,7 @@ class Finger:
 
     def tendon_state(self, tendon: str, t: float, theta, omega) -> tuple[float, float, np.ndarray]:
         """Path length [m], rope force [N] and dL/dtheta [m/rad] of ``tendon``."""
-        L, grad = path_geometry(self.export, tendon, theta)
+        L, grad = self.paths[tendon].geometry(theta)
         F = self.rope.force(L, float(grad @ omega), self.rest_length(tendon, t), -self.speed[tendon])
         return L, F, grad
 
