@@ -119,6 +119,23 @@ def test_activation_integration_matches_a_fine_reference():
     assert act.a == pytest.approx(a, abs=1e-5)
 
 
+def test_sampled_excitations_integrate_as_the_array_function():
+    """The drive's path (the excitations at Activation.excitation_times, a list) gives the activation of the
+    array-function path bit for bit; a list of the wrong length is refused."""
+
+    def ramp(t):
+        return np.minimum(1.0, t / 0.05)
+
+    by_array, by_list = mu.Activation(0.015, 0.060), mu.Activation(0.015, 0.060)
+    for k in range(1, 80):
+        t1 = k * 1.3e-3
+        by_array.advance(t1, ramp)
+        by_list.advance(t1, [float(ramp(np.float64(t))) for t in by_list.excitation_times(t1)])
+        assert by_list.state() == by_array.state()
+    with pytest.raises(ValueError, match="excitations for"):
+        by_list.advance(by_list.t + 1e-3, [0.5, 0.5])
+
+
 def test_fiber_damping_resists_lengthening_only():
     damped = mu.Musculotendon(60.0, 0.08, 0.27, 0.0, 10.0, fiber_damping=0.1)
     v = 0.5 * 10.0 * 0.08  # lengthening at half of v_max

@@ -251,3 +251,27 @@ def test_unknown_keys_raise_a_named_parameter_error(data, key, suffix):
     with pytest.raises(ParameterError) as info:
         with_overrides(params, {bad: 1.0})
     assert bad in str(info.value)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    points=st.lists(
+        st.tuples(st.sampled_from([0.0, 0.5, 1.0, 2.0]) | st.floats(-1e3, 1e3), st.floats(-1e6, 1e6)),
+        min_size=1,
+        max_size=8,
+    ),
+    queries=st.lists(st.sampled_from([0.0, 0.5, 1.0, 2.0]) | st.floats(-2e3, 2e3) | st.just(math.nan), max_size=10),
+)
+def test_drive_table_interpolation_is_numpys(points, queries):
+    """exufinger.model.build.interpolate (the drive tables' per-sample path) gives np.interp's value bit for bit:
+    between and at the points, outside them, at steps (equal times) and for nan."""
+    import numpy as np
+
+    from exufinger.model.build import interpolate
+
+    points.sort(key=lambda p: p[0])
+    times, values = [p[0] for p in points], [p[1] for p in points]
+    for t in queries + times:
+        expected = float(np.interp(t, np.array(times), np.array(values)))
+        got = interpolate(times, values, t)
+        assert got == expected or (math.isnan(got) and math.isnan(expected)), (times, values, t)

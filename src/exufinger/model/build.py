@@ -617,13 +617,15 @@ def interpolate(times: Sequence[float], values: Sequence[float], t: float) -> fl
     """``np.interp(t, times, values)`` for one float ``t`` [s] in the same arithmetic, without numpy's cost
     per call: linear between the points (``times`` ascending), held outside, the value of the last of
     equal times at a step."""
+    n = len(times)
+    if n == 1:
+        return float(values[0])
     if t != t:  # nan
         return t
-    n = len(times)
     if t < times[0]:
         return float(values[0])
-    if t > times[-1] or n == 1:
-        return float(values[-1]) if t > times[-1] else float(values[0])
+    if t > times[-1]:
+        return float(values[-1])
     j = bisect.bisect_right(times, t) - 1
     if j >= n - 1 or times[j] == t:
         return float(values[j])

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
 
 import numpy as np
 
@@ -117,20 +117,22 @@ class Activation:
         t0, half = self.t, 0.5 * h
         return [t0 + half * k for k in range(2 * n + 1)]
 
-    def advance(self, t1: float, excitation: float | Sequence[float] | Callable[[np.ndarray], np.ndarray]) -> None:
+    def advance(
+        self, t1: float, excitation: float | list[float] | tuple[float, ...] | Callable[[np.ndarray], np.ndarray]
+    ) -> None:
         """Integrate from :attr:`t` to ``t1`` [s] with ``excitation``: a constant, the excitations at the
-        :meth:`excitation_times`, or a function of an array of times [s] returning the excitations there;
-        [t, t1] becomes the interval :meth:`at` reads."""
+        :meth:`excitation_times` (a list or tuple), or a function of an array of times [s] returning the
+        excitations there; [t, t1] becomes the interval :meth:`at` reads."""
         t0, a = self.t, self.a
         n, h = self._substeps(t1)
         if callable(excitation):
             e = [float(v) for v in excitation(t0 + 0.5 * h * np.arange(2 * n + 1))]
-        elif isinstance(excitation, (int, float)):
-            e = [float(excitation)] * (2 * n + 1)
-        else:
+        elif isinstance(excitation, (list, tuple)):
             e = [float(v) for v in excitation]
             if len(e) != 2 * n + 1:
                 raise ValueError(f"{len(e)} excitations for {2 * n + 1} excitation times")
+        else:
+            e = [float(excitation)] * (2 * n + 1)
         ta, td = self.tau_act, self.tau_deact
         for k in range(n):
             e0, em, e1 = e[2 * k], e[2 * k + 1], e[2 * k + 2]

@@ -84,9 +84,30 @@ def write_atomic(path: str | Path, text: str) -> Path:
     return replace_atomically(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
-def save_figure(fig: Any, path: str | Path, dpi: int = 110) -> Path:
+def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically."""
+    return replace_atomically(path, lambda tmp: Path(tmp).write_bytes(data))
+
+
+FIGURE_DPI = 110
+"""Resolution [dots per inch] of the figures the commands write."""
+
+
+def save_figure(fig: Any, path: str | Path, dpi: int = FIGURE_DPI) -> Path:
     """Save a matplotlib figure to ``path`` atomically (the format follows the suffix)."""
     return replace_atomically(path, lambda tmp: fig.savefig(tmp, dpi=dpi))
+
+
+def figure_png(fig: Any, dpi: int = FIGURE_DPI) -> bytes:
+    """A matplotlib figure as PNG bytes (what :func:`save_figure` writes to a .png file), then closed."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
+    plt.close(fig)
+    return buffer.getvalue()
 
 
 class OutputFolderError(ValueError):

@@ -97,13 +97,17 @@ class Result:
         }
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write time and every signal, units in the header, atomically."""
+        """Write :meth:`csv_text` atomically."""
+        return write_atomic(path, self.csv_text())
+
+    def csv_text(self) -> str:
+        """Time and every signal as CSV, one row per sample, units in the header."""
         names = list(self.signals)
         header = ",".join(["time [s]"] + [f"{n} [{SIGNAL_UNITS.get(n, '')}]" for n in names])
         data = np.column_stack([self.time] + [self.signals[n] for n in names])
         row_format = ",".join(["%.9g"] * data.shape[1])  # one format per row: the text of f"{v:.9g}", faster
         lines = [header] + [row_format % tuple(row) for row in data.tolist()]
-        return write_atomic(path, "\n".join(lines) + "\n")
+        return "\n".join(lines) + "\n"
 
     def to_json(self, path: str | Path) -> Path:
         return write_atomic(path, json.dumps(self.summary(), indent=2) + "\n")

@@ -138,10 +138,10 @@ class Sampler:
         """The signal names, in the order of :meth:`values`."""
 
     def check(self, t: float) -> tuple[list[float], list[float]]:
-        """The joint angles (MCP, PIP, DIP) [rad] and rates [rad/s] now, as float lists, time ``t`` [s], after
-        the fault checks: the
-        posture inside the range the routing can wrap, no rope length jump, a finite state, no rope tension
-        above :data:`MAX_TENSION_N`, a plausible posture and rate. Raises SimulationError on a fault."""
+        """The joint angles (MCP, PIP, DIP) [rad] and rates [rad/s] now, time ``t`` [s], as float lists, after
+        the fault checks: the posture inside the range the routing can wrap, no rope length jump, a finite
+        state, no rope tension above :data:`MAX_TENSION_N`, a plausible posture and rate. Raises
+        SimulationError on a fault."""
         m = self.model
         coordinates = self._coordinates = m.coordinates()
         theta, omega = m.joint_angles(coordinates)
@@ -296,8 +296,8 @@ class Recorder:
         self.model = model
         self.sampler = Sampler(model)
         self.time: list[float] = []
-        self.values: list[list[float]] = []
-        """One row per sample, in the order of the sampler's ``names``."""
+        self.rows: list[list[float]] = []
+        """One row of signals per sample, in the order of the sampler's ``names``."""
         self._index = {name: i for i, name in enumerate(self.sampler.names)}
 
     def sample(self, t: float) -> list[float]:
@@ -305,7 +305,7 @@ class Recorder:
         sampler = self.sampler
         row = sampler.values(t, sampler.check(t))
         self.time.append(t)
-        self.values.append(row)
+        self.rows.append(row)
         return row
 
     def index(self, name: str) -> int:
@@ -315,11 +315,11 @@ class Recorder:
     def column(self, name: str) -> list[float]:
         """Signal ``name`` at every recorded sample."""
         i = self._index[name]
-        return [row[i] for row in self.values]
+        return [row[i] for row in self.rows]
 
     def result(self, scenario: str, stop_reason: str, params: Params, meta: dict | None = None) -> Result:
         names = self.sampler.names
-        table = np.array(self.values, dtype=float).reshape(len(self.values), len(names)).T.copy()
+        table = np.array(self.rows, dtype=float).reshape(len(self.rows), len(names)).T.copy()
         return Result(
             scenario=scenario,
             time=np.array(self.time),
@@ -346,7 +346,7 @@ def run_params(
 
 def _last_state(rec: Recorder) -> str:
     """The last recorded sample in words, for a failure that names no joint or tendon itself."""
-    last = rec.values[-1]
+    last = rec.rows[-1]
     angles = ", ".join(f"{j} {last[rec.index(f'theta_{j}_deg')]:.1f}" for j in JOINTS)
     # a slack rope carries at most the regularisation force in compression: shown as 0
     tensions = ", ".join(f"{tn} {max(0.0, last[rec.index(f'tension_{tn}')]):.3g}" for tn in rec.sampler.tendons)

@@ -20,7 +20,7 @@ import numpy as np
 
 from exufinger.params import JOINTS, ParameterError, Params, default_params
 from exufinger.simulation import interrupts, scenarios
-from exufinger.simulation.files import ResultFolder, save_figure, write_atomic
+from exufinger.simulation.files import ResultFolder, figure_png, write_atomic, write_bytes_atomic
 from exufinger.simulation.result import Result
 from exufinger.studies.calibrate import DEFAULT_FIT, literature_summary, stop_state
 from exufinger.studies.targets import (
@@ -492,8 +492,8 @@ RUN_FIGURES = {
 """The figures of one run each, by scenario, with the figure of the paper they compare with."""
 
 
-def write_run_figure(r: Result, out: Path) -> Path:
-    """The figure of run ``r`` (one of :data:`RUN_FIGURES`) as ``out/<scenario>.png``."""
+def run_figure(r: Result) -> bytes:
+    """The figure of run ``r`` (one of :data:`RUN_FIGURES`), PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -503,7 +503,7 @@ def write_run_figure(r: Result, out: Path) -> Path:
 
     name = r.scenario
     if name == "fig8-stimulation":
-        return _stimulation_figure(r, out / f"{name}.png")
+        return _stimulation_figure(r)
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1.4, 1]})
     plot_angles(r, ax=ax1)
     _mark_paper(ax1, r, {"fig6-passive": PAPER_FIG6, "fig5-no-passive": PAPER_FIG5}.get(name))
@@ -511,13 +511,11 @@ def write_run_figure(r: Result, out: Path) -> Path:
     draw_posture(r.params, np.radians([r.angles_deg(-1)[j] for j in JOINTS]), ax=ax2)
     ax2.set_title(f"posture at t = {r.t_stop:.3f} s")
     fig.tight_layout()
-    path = save_figure(fig, out / f"{name}.png")
-    plt.close(fig)
-    return path
+    return figure_png(fig)
 
 
-def write_sensitivity_figure(rows: list[Row], out: Path) -> Path:
-    """The sensitivity rows, paper beside model, as ``out/sensitivity.png``."""
+def sensitivity_figure(rows: list[Row]) -> bytes:
+    """The sensitivity rows, paper beside model, PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -534,12 +532,10 @@ def write_sensitivity_figure(rows: list[Row], out: Path) -> Path:
     ax.set_title("Sensitivity: +50 % passive torque or joint radius")
     ax.legend()
     fig.tight_layout()
-    path = save_figure(fig, out / "sensitivity.png")
-    plt.close(fig)
-    return path
+    return figure_png(fig)
 
 
-def _stimulation_figure(r: Result, path: Path) -> Path:
+def _stimulation_figure(r: Result) -> bytes:
     """Joint angles, muscle forces and the stimulation current of a stimulation run."""
     import matplotlib.pyplot as plt
 
@@ -556,9 +552,7 @@ def _stimulation_figure(r: Result, path: Path) -> Path:
     ax2.set_xlabel("time [s]")
     ax2.legend(fontsize=8)
     fig.tight_layout()
-    saved = save_figure(fig, path)
-    plt.close(fig)
-    return saved
+    return figure_png(fig)
 
 
 def cell(v: Any) -> str:
@@ -679,23 +673,27 @@ def reproduce(
     names = [n for group in PAPER_GROUPS for n in scenarios.names(group)]
     jobs: list[tuple[str, dict[str, Any] | None]] = [(n, None) for n in names]
     jobs += ambiguity_jobs()
+    # while the other runs go on, each run's CSV text and figure are made as it ends; they are written at the
+    # end, so that a killed run leaves no partial folder
+    csv: dict[str, str] = {}
+    pictures: dict[str, bytes] = {}
+
+    def early(i: int, r: Result) -> None:
+        if i < len(names):
+            csv[r.scenario] = r.csv_text()
+            if figures and r.scenario in RUN_FIGURES:
+                pictures[r.scenario] = run_figure(r)
+
+    results = run_all(base, jobs, workers, on_result=early)
+    res = {r.scenario: r for r in results[: len(names)]}
+    rows = build_rows(res)
+    amb = ambiguity_rows(results[len(names) :])
+    if figures:
+        pictures["sensitivity"] = sensitivity_figure(rows)
     with output as folder:
-        drawn: dict[str, Path] = {}
-
-        def early(i: int, r: Result) -> None:
-            # while the other runs go on: a run's CSV and its figure
-            if i < len(names):
-                r.to_csv(folder / "runs" / f"{r.scenario}.csv")
-                if figures and r.scenario in RUN_FIGURES:
-                    drawn[r.scenario] = write_run_figure(r, folder)
-
-        results = run_all(base, jobs, workers, on_result=early)
-        res = {r.scenario: r for r in results[: len(names)]}
-        rows = build_rows(res)
-        amb = ambiguity_rows(results[len(names) :])
-        if figures:
-            drawn["sensitivity"] = write_sensitivity_figure(rows, folder)
-        figs = [drawn[name] for name in FIGURES if name in drawn]
+        figs = [write_bytes_atomic(folder / f"{name}.png", pictures[name]) for name in FIGURES if name in pictures]
+        for name, text in csv.items():
+            write_atomic(folder / "runs" / f"{name}.csv", text)
         elapsed = round(time.perf_counter() - t0, 1)  # the same number in the report and the record
         write_atomic(folder / "REPORT.md", report_markdown(rows, amb, base, elapsed, figs))
         stimulation = {
