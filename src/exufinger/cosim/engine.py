@@ -64,6 +64,10 @@ class FingerCoSim:
         self._stepper = Stepper(self.model)
         self.tendons = self.params.tendons
         self.inputs: dict[str, float] = {name: 0.0 for name in input_descriptions(self.tendons)}
+        kind = {"length": "shortening", "force": "force"}.get(self.drive, self.drive)
+        self._input_names = {tn: f"{kind}_{tn}" for tn in self.tendons}
+        """Per tendon, the input the drive reads."""
+        self._shortening_names = {tn: f"shortening_{tn}" for tn in self.tendons}
         self.speed: dict[str, float] = {t: self.params.tendon[t].speed for t in self.tendons}
         self._ramp = {t: 0.0 for t in self.tendons}
         self._previous: tuple[float, dict[str, float]] | None = None
@@ -114,13 +118,16 @@ class FingerCoSim:
             # communication point, t + dt, is within the tolerance of the finger's time
             return
         drive = self.model.drive
-        t_now = self.time
+        stepper = self.stepper
+        t_now = stepper.t
+        inputs, names = self.inputs, self._input_names
         if self.drive == "length":
+            previous = self._previous
             for tn in self.tendons:
-                u = self.inputs[f"shortening_{tn}"]
+                u = inputs[names[tn]]
                 slope = 0.0
-                if self._previous is not None:
-                    t_prev, u_prev = self._previous
+                if previous is not None:
+                    t_prev, u_prev = previous
                     slope = (u - u_prev[tn]) / (t_now - t_prev)
                 target = u + slope * dt + self._ramp[tn] + self.speed[tn] * dt
                 s_now = drive.shortening(tn, t_now)
@@ -128,23 +135,25 @@ class FingerCoSim:
             drive.t0 = t_now
         elif self.drive == "force":
             for tn in self.tendons:
-                drive.force[tn] = max(0.0, self.inputs[f"force_{tn}"])
+                drive.force[tn] = max(0.0, inputs[names[tn]])
         elif self.drive == "excitation":
             for tn in self.tendons:
-                drive.muscles[tn].excitation = min(1.0, max(0.0, self.inputs[f"excitation_{tn}"]))
+                drive.muscles[tn].excitation = min(1.0, max(0.0, inputs[names[tn]]))
         else:  # stimulation
             stim = self.params.stimulation
             for tn in self.tendons:
-                current = max(0.0, self.inputs[f"stimulation_{tn}"])
+                current = max(0.0, inputs[names[tn]])
                 drive.muscles[tn].excitation = recruitment(current, stim.threshold_mA, stim.saturation_mA)
         if self._previous is None:
             # the solver's initial accelerations were computed without the inputs of t = 0: redo them
             # (at t = 0 the Initial configuration is the current one)
-            self.stepper.recompute_accelerations()
-        self.stepper.advance(t_now + dt)
+            stepper.recompute_accelerations()
+        stepper.advance(t_now + dt)
+        ramp, speed = self._ramp, self.speed
         for tn in self.tendons:
-            self._ramp[tn] += self.speed[tn] * dt
-        self._previous = (t_now, {tn: self.inputs[f"shortening_{tn}"] for tn in self.tendons})
+            ramp[tn] += speed[tn] * dt
+        shortening = self._shortening_names
+        self._previous = (t_now, {tn: inputs[shortening[tn]] for tn in self.tendons})
         self._after_step()
 
     def _after_step(self) -> None:
