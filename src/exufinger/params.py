@@ -7,8 +7,8 @@ The packaged defaults (``data/kamper2002.toml``) cite their source, value by val
 from __future__ import annotations
 
 import collections.abc
-import copy
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -406,7 +406,9 @@ class Simulation:
     def stop_reached(self, theta) -> bool:
         """True if the joint angles ``theta`` (MCP, PIP, DIP) [rad] reach the stop angle at a watched joint."""
         limit = math.radians(self.stop_angle_deg)
-        return any(theta[JOINTS.index(j)] >= limit for j in self.watched_joints())
+        if self.stop_joint == "any":  # (once per sample: no generator)
+            return theta[0] >= limit or theta[1] >= limit or theta[2] >= limit
+        return theta[JOINTS.index(self.stop_joint)] >= limit
 
 
 @dataclass(frozen=True)
@@ -509,10 +511,29 @@ def _added_later(key: str) -> Any:
     return value
 
 
+_Plan = tuple[dict[str, dataclasses.Field], tuple[tuple[dataclasses.Field, Any, Any, bool], ...]]
+_PLANS: dict[type, _Plan] = {}
+
+
+def _plan(cls: type) -> _Plan:
+    """A parameter dataclass's fields by name, and per field (field, resolved type, the X of a ``Mapping[str, X]``
+    of parameter tables or None, whether the type is a parameter dataclass): what building and validating
+    read for every table of every parameter set, worked out once per class."""
+    plan = _PLANS.get(cls)
+    if plan is None:
+        known = {f.name: f for f in fields(cls)}
+        rows = []
+        for f in known.values():
+            ftype = _resolve_type(cls, f)
+            rows.append((f, ftype, _named_tables(ftype), isinstance(ftype, type) and dataclasses.is_dataclass(ftype)))
+        plan = _PLANS[cls] = (known, tuple(rows))
+    return plan
+
+
 def _build(cls: type, data: Any, path: str) -> Any:
     if not isinstance(data, Mapping):
         raise ParameterError([f"{path or 'parameters'}: expected a table, got {data!r}"])
-    known = {f.name: f for f in fields(cls)}
+    known, plan = _plan(cls)
     rest = next((f.name for f in known.values() if f.metadata.get("rest")), None)
     if rest is not None:  # a table whose other keys are one field (drive.<tendon>)
         data = {k: v for k, v in data.items() if k in known and k != rest} | {
@@ -523,10 +544,12 @@ def _build(cls: type, data: Any, path: str) -> Any:
         raise ParameterError([f"{_join(path, str(k))}: unknown key (known: {', '.join(known)})" for k in unknown])
     later = {}
     for k in known:
-        entry = _later_key(_join(path, k))
-        if k not in data and entry is not None:
-            later[k] = _added_later(entry)
-    data = {**data, **later}
+        if k not in data:
+            entry = _later_key(_join(path, k))
+            if entry is not None:
+                later[k] = _added_later(entry)
+    if later:
+        data = {**data, **later}
     missing = [
         k
         for k, f in known.items()
@@ -535,15 +558,14 @@ def _build(cls: type, data: Any, path: str) -> Any:
     if missing:
         raise ParameterError([f"{_join(path, k)}: missing" for k in missing])
     kwargs = {}
+    by_name = {f.name: (ftype, entries, table) for f, ftype, entries, table in plan}
     for name, value in data.items():
         f = known[name]
-        sub = _join(path, name)
-        ftype = _resolve_type(cls, f)
-        entries = _named_tables(ftype)
-        if isinstance(ftype, type) and dataclasses.is_dataclass(ftype):
-            kwargs[name] = _build(ftype, value, sub)
+        ftype, entries, table = by_name[name]
+        if table:
+            kwargs[name] = _build(ftype, value, _join(path, name))
         elif entries is not None:
-            kwargs[name] = _build_named(entries, value, sub)
+            kwargs[name] = _build_named(entries, value, _join(path, name))
         elif isinstance(value, list):
             kwargs[name] = tuple(tuple(v) if isinstance(v, list) else v for v in value)
         elif isinstance(value, Mapping):
@@ -641,13 +663,11 @@ def _check_number(path: str, v: Any, meta: Mapping[str, Any]) -> list[str]:
 
 def _validate_fields(obj: Any, path: str) -> list[str]:
     problems: list[str] = []
-    for f in fields(obj):
+    for f, declared, entries, table in _plan(type(obj))[1]:
         v = getattr(obj, f.name)
         p = _join(path, f.name)
         meta = f.metadata
-        declared = _resolve_type(type(obj), f)
-        entries = _named_tables(declared)
-        if isinstance(declared, type) and dataclasses.is_dataclass(declared) and not isinstance(v, declared):
+        if table and not isinstance(v, declared):
             problems.append(f"{p} = {brief_repr(v)}: expected a table of {declared.__name__} parameters")
         elif entries is not None:
             if not isinstance(v, Mapping) or not all(isinstance(e, entries) for e in v.values()):
@@ -895,10 +915,24 @@ def _limit_problems(params: Params) -> list[str]:
 # loading, overrides, export
 
 
+@functools.lru_cache(maxsize=None)
+def _packaged(resource: str) -> dict[str, Any]:
+    """The packaged TOML file ``resource`` parsed (once: read only, see :func:`_fresh`)."""
+    return tomllib.loads(resources.files("exufinger.data").joinpath(resource).read_text(encoding="utf-8"))
+
+
+def _fresh(value: Any) -> Any:
+    """A copy of parsed TOML: new tables and arrays, the same (immutable) scalars."""
+    if isinstance(value, dict):
+        return {k: _fresh(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_fresh(v) for v in value]
+    return value
+
+
 def default_dict() -> dict[str, Any]:
     """The packaged paper defaults as a nested dict (a fresh copy)."""
-    text = resources.files("exufinger.data").joinpath(DEFAULTS_RESOURCE).read_text(encoding="utf-8")
-    data = tomllib.loads(text)
+    data = _fresh(_packaged(DEFAULTS_RESOURCE))
     data.setdefault("citation", _CITATION)
     return data
 
@@ -932,8 +966,7 @@ def preset_dict(preset: str = "paper") -> dict[str, Any]:
     data = default_dict()
     resource = PRESETS[preset]
     if resource is not None:
-        text = resources.files("exufinger.data").joinpath(resource).read_text(encoding="utf-8")
-        _merged(data, tomllib.loads(text))
+        _merged(data, _fresh(_packaged(resource)))
     return data
 
 
@@ -1044,7 +1077,7 @@ def with_overrides(params: Params, overrides: Mapping[str, Any] | None = None) -
     overrides = checked_overrides(overrides)
     if not overrides:
         return params
-    data = copy.deepcopy(to_dict(params))
+    data = to_dict(params)  # (fresh containers throughout: to_dict copies every table and list)
     for key, value in overrides.items():
         set_in(data, key, _plain(value))
     return from_dict(data)

@@ -210,7 +210,16 @@ class SweepResult:
             ax.grid(alpha=0.3)
         axes.flat[0].legend(fontsize=8)
         fig.suptitle(f"exufinger sweep: {self.scenario} ({len(self.rows)} runs)", fontsize=10)
-        fig.tight_layout()
+        # fixed margins [in] for the axis labels and the title (tight_layout would cost a third of the plot)
+        width, height = 4.2 * ncols, 3.2 * nrows
+        fig.subplots_adjust(
+            left=0.75 / width,
+            right=1 - 0.15 / width,
+            bottom=0.6 / height,
+            top=1 - 0.45 / height,
+            wspace=0.3,  # (fractions of an axis' width and height)
+            hspace=0.4,
+        )
         return save_figure(fig, path, dpi=120)
 
     def write(self, out: str | Path) -> list[Path]:
