@@ -72,6 +72,10 @@ class FingerCoSim:
         self._ramp = {t: 0.0 for t in self.tendons}
         self._previous: tuple[float, dict[str, float]] | None = None
         self._sampler = Sampler(self.model)
+        position = {name: i for i, name in enumerate(self._sampler.names)}
+        self._output_plan = [(name, position.get(name), kind == "Boolean") for name, (kind, _, _) in OUTPUTS.items()]
+        """Per output: its name, its position among the sampler's values (None: not a signal of these
+        parameters) and whether it is Boolean."""
         self._after_step()
 
     @property
@@ -170,14 +174,14 @@ class FingerCoSim:
 
     def _compute_outputs(self) -> dict[str, float | bool]:
         # the outputs are signals of the same name; the Boolean ones are recorded as 1.0 / 0.0
-        row = self._sampler.signals(self.time, self._state)
-        # a tendon (or muscle) the parameters lack has its outputs at 0 (false): see FMU_TENDONS
-        return {
-            name: (row[name] == 1.0 if kind == "Boolean" else row[name])
-            if name in row
-            else (False if kind == "Boolean" else 0.0)
-            for name, (kind, _, _) in OUTPUTS.items()
-        }
+        values = self._sampler.values(self.time, self._state)
+        out: dict[str, float | bool] = {}
+        for name, index, boolean in self._output_plan:
+            if index is None:  # a tendon (or muscle) the parameters lack: 0 (false), see FMU_TENDONS
+                out[name] = False if boolean else 0.0
+            else:
+                out[name] = values[index] == 1.0 if boolean else values[index]
+        return out
 
     # -- state ---------------------------------------------------------------------------------
     def get_state(self) -> dict[str, Any]:
