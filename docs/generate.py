@@ -292,7 +292,7 @@ def population_correlation() -> str:
 def reproduction_time() -> str:
     """How long the committed reproduction took (README)."""
     return (
-        f"The committed copy took {_reproduction()['elapsed_s']:.0f} s on 2 cores "
+        f"The committed copy took {_reproduction()['elapsed_s']:.1f} s on 2 cores "
         f"(`elapsed_s` of docs/reproduction/reproduction.json).\n"
     )
 
