@@ -67,6 +67,37 @@ def test_symbolic_equals_python_on_fig6(overrides):
     assert min(py.change_deg().values()) > 10.0  # all three joints moved: the comparison saw real motion
 
 
+def test_the_inner_user_function_call_of_the_relative_reading_changes_nothing():
+    """The Python reference's inner call (Exudyn computing the proximal connector's rotation output calls its
+    user function; it returns 0 at once, docs/PERFORMANCE.md) gives the trajectory of user functions that
+    always compute their torque, bit for bit."""
+    from exufinger.model import build as build_module
+    from exufinger.model import passive as passive_module
+
+    class NeverSet(list):  # a flag no user function can raise: every call computes its torque
+        def __setitem__(self, index, value):
+            pass
+
+    params = ef.scenario_params("fig6-passive", overrides=on_reference({"simulation.t_end": 0.2}))
+    models = [ef.build_model(params), ef.build_model(params)]
+    springs = models[1].springs
+    flag = NeverSet([False])
+    for i, j in enumerate(("MCP", "PIP", "DIP")):
+        kernel = passive_module.joint_kernel(params.passive.joint(j), params.passive.history_sign)
+        prox = springs[("MCP", "PIP")[i - 1]] if i > 0 else None
+        uf = build_module._passive_user_function(i, kernel, prox, models[1].history, flag)
+        models[1].mbs.SetObjectParameter(springs[j], "springTorqueUserFunction", uf)
+    states = []
+    for model in models:
+        stepper = ef.Stepper(model)
+        for k in range(1, 201):
+            stepper.advance(k * 1e-3)
+        states.append(model.coordinates())
+        stepper.finalize()
+    assert states[0] == states[1]
+    assert math.degrees(models[0].joint_state()[0][1]) > 20  # the PIP flexed: the relative term was exercised
+
+
 def test_symbolic_equals_python_with_interpolated_history_and_scaled_joint():
     # a delay that is no multiple of the step exercises the history interpolation
     ov = {"passive.history_delay": 0.0037, "passive.PIP.scale": 1.5, "simulation.t_end": 0.3}

@@ -854,13 +854,14 @@ def _add_passive_torques(
         return _add_symbolic_passive_torques(mbs, rotation_nodes, symbolic)
     pas = params.passive
     springs: dict[str, int] = {}
+    reading = [False]  # True while a user function reads the proximal connector's rotation (see below)
     # the relative reading needs the proximal joint's angle; connectors are created MCP first and the
     # user function reads the proximal connector's current rotation
     for i, j in enumerate(JOINTS):
         prox_spring = springs.get(JOINTS[i - 1]) if i > 0 else None
         relative = pas.static_argument == "relative" and prox_spring is not None
         kernel = passive_torque.joint_kernel(pas.joint(j), pas.history_sign)
-        uf = _passive_user_function(i, kernel, prox_spring if relative else None, history)
+        uf = _passive_user_function(i, kernel, prox_spring if relative else None, history, reading)
         springs[j] = mbs.AddObject(
             ObjectConnectorTorsionalSpringDamper(
                 markerNumbers=list(joint_markers[j]),
@@ -903,15 +904,26 @@ def _add_symbolic_passive_torques(mbs, rotation_nodes: list[int], symbolic: Symb
     return {j: torques for j in JOINTS}
 
 
-def _passive_user_function(i: int, kernel: passive_torque.Kernel, prox_spring: int | None, history: History):
+def _passive_user_function(
+    i: int, kernel: passive_torque.Kernel, prox_spring: int | None, history: History, reading: list[bool]
+):
     """Eq. (1) of joint ``i`` (``kernel``, see exufinger.model.passive) as an Exudyn torsional spring-damper
-    user function; ``prox_spring``: the proximal joint's connector in the 'relative' reading, else None."""
+    user function; ``prox_spring``: the proximal joint's connector in the 'relative' reading, else None.
+    ``reading[0]`` is True while a user function reads the proximal connector's rotation: Exudyn computes
+    that output with the connector's torque, so it calls the proximal user function again, whose torque
+    nobody reads then (it returns 0 at once: the same rotation, half the work of the relative reading)."""
 
     def uf(mbs, t, itemNumber, rotation, angularVelocity, stiffness, damping, offset):
+        if reading[0]:
+            return 0.0
         theta = -rotation  # flexion is a rotation about -z
         arg = theta
         if prox_spring is not None:
-            arg = theta + mbs.GetObjectOutput(prox_spring, exu.OutputVariableType.Rotation)
+            reading[0] = True
+            try:
+                arg = theta + mbs.GetObjectOutput(prox_spring, exu.OutputVariableType.Rotation)
+            finally:
+                reading[0] = False
         # a positive return is a flexing (about -z) torque on the distal body
         return kernel(arg, theta, -angularVelocity, history.current_delayed[i])
 
