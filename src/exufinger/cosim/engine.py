@@ -64,8 +64,8 @@ class FingerCoSim:
         self._stepper = Stepper(self.model)
         self.tendons = self.params.tendons
         self.inputs: dict[str, float] = {name: 0.0 for name in input_descriptions(self.tendons)}
-        kind = {"length": "shortening", "force": "force"}.get(self.drive, self.drive)
-        self._input_names = {tn: f"{kind}_{tn}" for tn in self.tendons}
+        prefix = {"length": "shortening", "force": "force"}.get(self.drive, self.drive)
+        self._input_names = {tn: f"{prefix}_{tn}" for tn in self.tendons}
         """Per tendon, the input the drive reads."""
         self._shortening_names = {tn: f"shortening_{tn}" for tn in self.tendons}
         self.speed: dict[str, float] = {t: self.params.tendon[t].speed for t in self.tendons}
