@@ -1,7 +1,6 @@
 """Hosts for the finger FMU outside this test process: the ecos command line (a C++ master), and scratch Python
 interpreters that lack some of the packages the FMU needs. Every subprocess has a short timeout and fails fast."""
 
-import csv
 import os
 import shutil
 import site
@@ -132,12 +131,19 @@ def run_ecos(exe, fmu, cwd, stop=0.3, debug=False, home=None, env_of=None):
 def read_ecos_csv(path, instance="instance"):
     """time and theta_MCP/PIP/DIP [rad] columns of an ecos CSV. Its String columns are read leniently: through
     fmu-manipulation-toolbox's container they can hold stale bytes (the container hands on the finger's string
-    pointers after the finger's next getString call, when pythonfmu has released them; docs/FMU.md)."""
-    with open(path, newline="", encoding="utf-8", errors="replace") as f:
-        rows = list(csv.reader(f))
-    head = [h.strip() for h in rows[0]]
+    pointers after the finger's next getString call, when pythonfmu has released them; docs/FMU.md), commas
+    and newlines too. ecos writes them last, after the numbers: each record starts a line with its iteration
+    count (0, 1, 2, ...), and a line that does not is the rest of the previous record's strings."""
+    lines = Path(path).read_bytes().decode("utf-8", errors="replace").split("\n")
+    head = [h.strip() for h in lines[0].split(",")]
     cols = [head.index("time")] + [head.index(f"{instance}::theta_{j}[REAL]") for j in ef.JOINTS]
-    return np.array([[float(r[c]) for c in cols] for r in rows[1:]])
+    assert head[0] == "iterations" and max(cols) < min(i for i, h in enumerate(head) if h.endswith("[STR]")), head
+    records = []
+    for line in lines[1:]:
+        fields = line.split(",")
+        if len(fields) > max(cols) and fields[0].strip() == str(len(records)):
+            records.append([float(fields[c]) for c in cols])
+    return np.array(records)
 
 
 def package_farm(where: Path, hide=()) -> Path:

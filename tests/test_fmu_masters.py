@@ -143,6 +143,22 @@ def container_fmu(finger, folder, outer, stop_at_angle=True):
     return container
 
 
+def test_the_ecos_csv_reader_takes_stale_string_bytes_in_its_stride(tmp_path):
+    """Stale String bytes with commas and newlines (the container's, docs/FMU.md) split an ecos CSV's lines; the
+    reader still gives every record's numbers, and only them."""
+    from hosts import read_ecos_csv
+
+    head = "iterations, time, instance::theta_MCP[REAL], instance::theta_PIP[REAL], instance::theta_DIP[REAL], "
+    head += "instance::slack_FDS[BOOL], instance::finger.drive[STR], instance::finger.passive.history_sign[STR]"
+    rows = [f"{k}, {k * 0.001:.6f}, 0.{k}1, 0.{k}2, 0.{k}3, 0, length, paper" for k in range(4)]
+    rows[1] = rows[1].replace("length, paper", 'le,n\n3, 9.9, 9.9\ngth, pa"per')
+    rows[2] = rows[2].replace("paper", "\n\n, ,")
+    (tmp_path / "x.csv").write_text("\n".join([head, *rows]) + "\n")
+    data = read_ecos_csv(tmp_path / "x.csv")
+    expected = [[k * 0.001, float(f"0.{k}1"), float(f"0.{k}2"), float(f"0.{k}3")] for k in range(4)]
+    np.testing.assert_array_equal(data, expected)
+
+
 def test_a_container_in_the_ecos_command_line_runs_like_the_finger(fmus, reference, tmp_path):
     """A C++ master (ecos) hosting a C++ container FMU hosting the finger: the finger's `exufinger fmu host`
     environment is all it needs."""
