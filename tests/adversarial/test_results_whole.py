@@ -55,6 +55,54 @@ def tags(folder: Path) -> set[str]:
 # ---------------------------------------------------------------------------------------------- the folder swap
 
 
+SIGNAL_INSIDE = """
+import os, shutil, signal, sys
+from pathlib import Path
+from exufinger.simulation import files, interrupts
+
+where, moment = Path(sys.argv[1]), sys.argv[2]
+interrupts.install()
+target = where / "out"
+target.mkdir()
+(target / "a.txt").write_text("old")
+
+
+def with_a_signal(real):
+    def call(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)  # the signal arrives in the middle of this step
+        return real(*args, **kwargs)
+
+    return call
+
+
+if moment == "making":
+    files.os.chmod = with_a_signal(os.chmod)
+elif moment == "swap":
+    files._swap_in = with_a_signal(files._swap_in)
+else:
+    files.shutil.rmtree = with_a_signal(shutil.rmtree)
+try:
+    with files.ResultFolder(target, ["a.txt"], "test") as folder:
+        (folder / "a.txt").write_text("new")
+except interrupts.Terminated:
+    print("terminated")
+"""
+
+
+@pytest.mark.parametrize("moment", ["making", "swap", "removing"])
+def test_a_signal_while_the_folder_is_made_swapped_or_removed_waits_and_leaves_nothing(tmp_path, moment):
+    """SIGTERM while the new folder is made, while it is swapped in, or while the old one is removed: the step
+    ends first, the signal is raised after it (Terminated), and no temporary folder is left (a signal that
+    interrupted the removal left the old set beside the target)."""
+    proc = subprocess.run(
+        [sys.executable, "-c", SIGNAL_INSIDE, str(tmp_path), moment], capture_output=True, text=True, timeout=TIMEOUT
+    )
+    assert proc.returncode == 0 and proc.stdout.strip() == "terminated", proc.stdout + proc.stderr
+    assert leftovers(tmp_path) == [] and leftovers(tmp_path / "out") == []
+    # interrupted while the folder was made: the earlier set stays; later: the new one is in place, whole
+    assert (tmp_path / "out" / "a.txt").read_text() == ("old" if moment == "making" else "new")
+
+
 def test_a_completed_write_replaces_the_whole_folder(tmp_path):
     target = tmp_path / "out"
     target.mkdir()

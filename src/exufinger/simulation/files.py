@@ -227,22 +227,37 @@ class ResultFolder:
         where = self.real if self.in_place else parent
         if self.in_place:
             self.real.mkdir(exist_ok=True)
-        self.folder = Path(tempfile.mkdtemp(prefix=f".{self.real.name[:100]}.new.", dir=where))
-        os.chmod(self.folder, FOLDER_MODE)
+        # a signal here waits until the folder is known, and then removes it
+        self.folder = None
+        try:
+            with _interrupts_held():
+                self.folder = Path(tempfile.mkdtemp(prefix=f".{self.real.name[:100]}.new.", dir=where))
+                os.chmod(self.folder, FOLDER_MODE)
+        except BaseException:
+            if self.folder is not None:
+                shutil.rmtree(self.folder, ignore_errors=True)
+            raise
         return self.folder
 
     def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
         assert self.folder is not None
-        try:
-            if kind is None:
+        if kind is None:
+            try:
                 self.check()
-                with _interrupts_held():
+            except BaseException:
+                shutil.rmtree(self.folder, ignore_errors=True)
+                raise
+        # the swap and the removal of what it leaves (the new folder after a failure, or the old one) are
+        # not interrupted halfway: a signal waits until both are done
+        with _interrupts_held():
+            try:
+                if kind is None:
                     if self.in_place:
                         _replace_files(self.folder, self.real, self.patterns)
                     else:
                         _swap_in(self.folder, self.real)
-        finally:
-            shutil.rmtree(self.folder, ignore_errors=True)  # the new folder after a failure, or the old one
+            finally:
+                shutil.rmtree(self.folder, ignore_errors=True)
 
 
 def _sibling_possible(target: Path) -> bool:
@@ -273,7 +288,7 @@ def _replace_files(new: Path, target: Path, patterns: tuple[str, ...]) -> None:
 
 
 class _interrupts_held:
-    """SIGINT, SIGTERM, SIGHUP and SIGQUIT wait until the swap is done: blocked for this thread where the
+    """SIGINT, SIGTERM, SIGHUP and SIGQUIT wait until the folder work is done: blocked for this thread where the
     system can (delivered right after), and in any case deferred for the command line's handlers."""
 
     SIGNALS = {signal.SIGINT, *(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGQUIT") if hasattr(signal, n))}
