@@ -205,6 +205,15 @@ def children(pid: int) -> list[int]:
     return out
 
 
+def cpu_seconds(pid: int) -> float:
+    """CPU time [s] process ``pid`` has used (Linux /proc; 0 once it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -378,15 +387,20 @@ def test_sigterm_to_a_parallel_sweep_ends_it_and_its_workers_quietly(tmp_path, g
         "s",
         "--numerics",
         "reference",
-    ]  # fmt: skip  (the reference numerics: about 1 s per run, so the signal lands while the workers run)
+        "--set",
+        "simulation.step=2e-5",
+    ]  # fmt: skip  (the reference numerics at 20 us steps: several seconds per run)
     proc = start(args, tmp_path)
+    # the signal lands while both workers compute their first run: a worker killed while it waits for a task
+    # holds the pool's queue lock, and Pool.terminate then waits for ever (the watchdog ends that cleanup)
     deadline = time.time() + 30
     workers: list[int] = []
-    while time.time() < deadline and len(workers) < 2:
+    busy: list[int] = []
+    while time.time() < deadline and len(busy) < 2:
         time.sleep(0.1)
         workers = [c for c in children(proc.pid) if alive(c)]
-    assert len(workers) >= 2, "the worker pool did not start"
-    time.sleep(0.5)
+        busy = [w for w in workers if cpu_seconds(w) >= 0.3]
+    assert len(busy) >= 2, "the workers did not start their runs"
     if group:
         os.killpg(proc.pid, signal.SIGTERM)
     else:
