@@ -511,30 +511,39 @@ def _added_later(key: str) -> Any:
     return value
 
 
-_Plan = tuple[dict[str, dataclasses.Field], tuple[tuple[dataclasses.Field, Any, Any, bool], ...]]
-_PLANS: dict[type, _Plan] = {}
+class _FieldPlan(typing.NamedTuple):
+    """What building and validating read of one field of a parameter dataclass, for every parameter set."""
+
+    field: dataclasses.Field
+    declared: Any
+    """The resolved type annotation."""
+    entries: type | None
+    """For a ``Mapping[str, X]`` of parameter tables (the tendons, the muscles): X."""
+    table: bool
+    """The type is a parameter dataclass (one table)."""
 
 
-def _plan(cls: type) -> _Plan:
-    """A parameter dataclass's fields by name, and per field (field, resolved type, the X of a ``Mapping[str, X]``
-    of parameter tables or None, whether the type is a parameter dataclass): what building and validating
-    read for every table of every parameter set, worked out once per class."""
+_PLANS: dict[type, dict[str, _FieldPlan]] = {}
+
+
+def _plan(cls: type) -> dict[str, _FieldPlan]:
+    """The fields of the parameter dataclass ``cls`` by name, in order, worked out once per class."""
     plan = _PLANS.get(cls)
     if plan is None:
-        known = {f.name: f for f in fields(cls)}
-        rows = []
-        for f in known.values():
+        plan = {}
+        for f in fields(cls):
             ftype = _resolve_type(cls, f)
-            rows.append((f, ftype, _named_tables(ftype), isinstance(ftype, type) and dataclasses.is_dataclass(ftype)))
-        plan = _PLANS[cls] = (known, tuple(rows))
+            table = isinstance(ftype, type) and dataclasses.is_dataclass(ftype)
+            plan[f.name] = _FieldPlan(f, ftype, _named_tables(ftype), table)
+        _PLANS[cls] = plan
     return plan
 
 
 def _build(cls: type, data: Any, path: str) -> Any:
     if not isinstance(data, Mapping):
         raise ParameterError([f"{path or 'parameters'}: expected a table, got {data!r}"])
-    known, plan = _plan(cls)
-    rest = next((f.name for f in known.values() if f.metadata.get("rest")), None)
+    known = _plan(cls)
+    rest = next((name for name, fp in known.items() if fp.field.metadata.get("rest")), None)
     if rest is not None:  # a table whose other keys are one field (drive.<tendon>)
         data = {k: v for k, v in data.items() if k in known and k != rest} | {
             rest: {k: v for k, v in data.items() if k not in known or k == rest}  # ('tables' too: no tendon)
@@ -552,16 +561,14 @@ def _build(cls: type, data: Any, path: str) -> Any:
         data = {**data, **later}
     missing = [
         k
-        for k, f in known.items()
-        if k not in data and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        for k, fp in known.items()
+        if k not in data and fp.field.default is dataclasses.MISSING and fp.field.default_factory is dataclasses.MISSING
     ]
     if missing:
         raise ParameterError([f"{_join(path, k)}: missing" for k in missing])
     kwargs = {}
-    by_name = {f.name: (ftype, entries, table) for f, ftype, entries, table in plan}
     for name, value in data.items():
-        f = known[name]
-        ftype, entries, table = by_name[name]
+        f, ftype, entries, table = known[name]
         if table:
             kwargs[name] = _build(ftype, value, _join(path, name))
         elif entries is not None:
@@ -663,7 +670,7 @@ def _check_number(path: str, v: Any, meta: Mapping[str, Any]) -> list[str]:
 
 def _validate_fields(obj: Any, path: str) -> list[str]:
     problems: list[str] = []
-    for f, declared, entries, table in _plan(type(obj))[1]:
+    for f, declared, entries, table in _plan(type(obj)).values():
         v = getattr(obj, f.name)
         p = _join(path, f.name)
         meta = f.metadata
