@@ -304,24 +304,26 @@ class FingerModel:
             index = self._drive_indices[tendon] = self.mbs.GetNodeODE2Index(self.rope_nodes[tendon])
         return index
 
-    def drive_coordinate(self, tendon: str, t: float) -> tuple[float, float]:
+    def drive_coordinate(
+        self, tendon: str, t: float, coordinates: tuple[list[float], list[float]] | None = None
+    ) -> tuple[float, float]:
         """Shortening [m] of ``tendon``'s proximal end and its rate [m/s] at time ``t`` [s] (now): prescribed
-        in length drive, the drive coordinate's state otherwise."""
+        in length drive, the drive coordinate's state otherwise (from :meth:`coordinates`, if already at hand)."""
         if self.drive.prescribed(tendon):
             return self.drive.shortening(tendon, t), self.drive.shortening_rate(tendon, t)
-        node = self.rope_nodes[tendon]
-        return (
-            float(self.mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates)),
-            float(self.mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates_t)),
-        )
+        q, v = coordinates if coordinates is not None else self.coordinates()
+        k = self.drive_index(tendon)
+        return q[k], v[k]
 
-    def rope_rest_length(self, tendon: str, t: float) -> float:
-        """Rest length of the rope [m] at time ``t`` (prescribed in the length drive) or now."""
+    def rope_rest_length(
+        self, tendon: str, t: float, coordinates: tuple[list[float], list[float]] | None = None
+    ) -> float:
+        """Rest length of the rope [m] at time ``t`` (prescribed in the length drive) or now (from
+        :meth:`coordinates`, if already at hand)."""
         if self.drive.prescribed(tendon):
             s = self.drive.shortening(tendon, t)
         else:
-            q = self.mbs.systemData.GetODE2Coordinates()
-            s = q[self.mbs.GetNodeODE2Index(self.rope_nodes[tendon])]
+            s = self.drive_coordinate(tendon, t, coordinates)[0]
         return self.initial_path_length[tendon] + self.params.tendon[tendon].slack - s
 
     def passive_torques(self, t: float, state: tuple[Any, Any] | None = None) -> np.ndarray:
@@ -340,12 +342,10 @@ class FingerModel:
         if kernels is None:
             sign = passive.history_sign
             kernels = self._passive_kernels = [passive_torque.joint_kernel(passive.joint(j), sign) for j in JOINTS]
-        angles = [float(theta[0]), float(theta[1]), float(theta[2])]
+        angles = [float(a) for a in theta]
         args = passive_torque.static_arguments(passive, angles)
         return [
-            float(kernels[0](args[0], angles[0], float(omega[0]), float(delayed[0]))),
-            float(kernels[1](args[1], angles[1], float(omega[1]), float(delayed[1]))),
-            float(kernels[2](args[2], angles[2], float(omega[2]), float(delayed[2]))),
+            float(kernel(args[i], angles[i], float(omega[i]), float(delayed[i]))) for i, kernel in enumerate(kernels)
         ]
 
 

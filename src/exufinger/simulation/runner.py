@@ -25,6 +25,7 @@ from exufinger.params import (
 )
 from exufinger.simulation import scenarios
 from exufinger.simulation.result import Result
+from exufinger.simulation.signals import row_names
 from exufinger.simulation.stepper import Stepper
 
 SLACK_TENSION = 0.0
@@ -106,35 +107,13 @@ class Sampler:
         )
         """(lowest angles, highest angles, fastest rate) [rad, rad/s] of a plausible state."""
         self._tendon_plan = tuple(
-            (
-                tn,
-                model.drive.prescribed(tn),
-                model.initial_path_length[tn],
-                model.params.tendon[tn].slack,
-                model.drive_index(tn),
-            )
+            (tn, model.drive.prescribed(tn), model.initial_path_length[tn], model.params.tendon[tn].slack)
             for tn in self.tendons
         )
-        """Per tendon: name, shortening prescribed by the drive, initial path length [m], slack [m], ODE2 index
-        of its drive coordinate."""
-        self._muscle_index = tuple(model.drive_index(tn) for tn in self.muscles)
+        """Per tendon: name, shortening prescribed by the drive, initial path length [m], slack [m]."""
         self._coordinates: tuple[list[float], list[float]] = ([], [])
         """The coordinates :meth:`check` read last."""
-        self.names: tuple[str, ...] = (
-            tuple(name for j in JOINTS for name in (f"theta_{j}", f"theta_{j}_deg", f"omega_{j}"))
-            + tuple(
-                f"{k}_{tn}"
-                for tn in self.tendons
-                for k in ("tension", "path_length", "excursion", "shortening", "slack")
-            )
-            + ("tip_x", "tip_y")
-            + tuple(f"torque_passive_{j}" for j in JOINTS)
-            + tuple(
-                f"{k}_{tn}"
-                for tn in self.muscles
-                for k in ("excitation", "activation", "fiber_length", "fiber_velocity", "muscle_force")
-            )
-        )
+        self.names = row_names(self.tendons, self.muscles)
         """The signal names, in the order of :meth:`values`."""
 
     def check(self, t: float) -> tuple[list[float], list[float]]:
@@ -251,24 +230,22 @@ class Sampler:
         degrees = math.degrees
         row = [th[0], degrees(th[0]), om[0], th[1], degrees(th[1]), om[1], th[2], degrees(th[2]), om[2]]
         drive = m.drive
-        for tn, prescribed, initial, slack, k in self._tendon_plan:
+        coordinates = (q, v)
+        for tn, prescribed, initial, slack in self._tendon_plan:
             length = m.rope_length(tn, state)
             tension = tensions[tn]
             if prescribed:
-                shortening = drive.s0[tn] + drive.v[tn] * (t - drive.t0)  # Drive.shortening, inlined
-            else:  # the drive coordinate: FingerModel.rope_rest_length, inlined
-                shortening = initial + slack - (initial + slack - q[k])
+                shortening = drive.shortening(tn, t)
+            else:
+                shortening = initial + slack - m.rope_rest_length(tn, t, coordinates)
             row += (tension, length, initial - length, shortening, 1.0 if tension <= SLACK_TENSION else 0.0)
         row += fingertip_xy(m.params, th)
         row += m.passive_torque_list(t, state)
         if self.muscles:
             pulling = drive.mode in MUSCLE_MODES
-            for tn, k in zip(self.muscles, self._muscle_index):
+            for tn in self.muscles:
                 muscle = drive.muscles[tn]
-                # the shortening and its rate: FingerModel.drive_coordinate, inlined
-                s, s_t = (
-                    (drive.shortening(tn, t), drive.shortening_rate(tn, t)) if drive.prescribed(tn) else (q[k], v[k])
-                )
+                s, s_t = m.drive_coordinate(tn, t, coordinates)
                 # the fibres follow the rope's end in every drive; the muscle pulls only in the muscle drives
                 lm, vm, _ = muscle.law.fiber(muscle.length0 - s, -s_t)
                 row += (

@@ -6,6 +6,7 @@ docs/MODEL.md are derived from it (tests/test_docs.py keeps the docs in step).""
 
 from __future__ import annotations
 
+import itertools
 import re
 from dataclasses import dataclass, replace
 from typing import Iterator, Mapping, Sequence
@@ -72,6 +73,22 @@ def signals(tendons: Sequence[str], muscles: Sequence[str] | None = None) -> tup
         key, items = names[s.per]
         for x in items:
             out.append(replace(s, name=s.name.format(**{key: x}), description=s.description.format(**{key: x})))
+    return tuple(out)
+
+
+def row_names(tendons: Sequence[str], muscles: Sequence[str]) -> tuple[str, ...]:
+    """The signal names of a model with ``tendons`` and, among them, ``muscles`` in the order a recorded sample
+    holds them (the columns of a result): the table's consecutive templates of one kind item by item
+    (``theta_MCP, theta_MCP_deg, omega_MCP, theta_PIP, ...``), then the next kind."""
+    names = {"joint": ("j", JOINTS), "tendon": ("t", tendons), "muscle": ("t", muscles)}
+    out: list[str] = []
+    for per, run in itertools.groupby(TEMPLATES, key=lambda s: s.per):
+        group = list(run)
+        if not per:
+            out += [s.name for s in group]
+            continue
+        key, items = names[per]
+        out += [s.name.format(**{key: x}) for x in items for s in group]
     return tuple(out)
 
 
