@@ -260,11 +260,6 @@ class Sampler:
             raise SimulationError(f"non-finite state at t = {t:.4f} s (solver diverged)", time=t)
         return row
 
-    def measure(self, t: float) -> dict[str, float]:
-        """All signals at the model's current state, time ``t`` [s] (:meth:`check`, then :meth:`signals`);
-        raises SimulationError on a fault."""
-        return self.signals(t, self.check(t))
-
 
 class Recorder:
     """Samples a model's signals (:class:`Sampler`) into a list of rows."""
