@@ -492,19 +492,24 @@ RUN_FIGURES = {
 """The figures of one run each, by scenario, with the figure of the paper they compare with."""
 
 
-def run_figure(r: Result) -> bytes:
-    """The figure of run ``r`` (one of :data:`RUN_FIGURES`), PNG."""
+def _pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend (the report's figures need no display)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def run_figure(r: Result) -> bytes:
+    """The figure of run ``r`` (one of :data:`RUN_FIGURES`), PNG."""
     from exufinger.visual import draw_posture, plot_angles
 
     name = r.scenario
     if name == "fig8-stimulation":
         return _stimulation_figure(r)
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1.4, 1]})
+    fig, (ax1, ax2) = _pyplot().subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1.4, 1]})
     plot_angles(r, ax=ax1)
     _mark_paper(ax1, r, {"fig6-passive": PAPER_FIG6, "fig5-no-passive": PAPER_FIG5}.get(name))
     ax1.set_title(f"{name} (paper {RUN_FIGURES[name]})")
@@ -516,13 +521,8 @@ def run_figure(r: Result) -> bytes:
 
 def sensitivity_figure(rows: list[Row]) -> bytes:
     """The sensitivity rows, paper beside model, PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     sens = [row for row in rows if row.scenario.startswith("sens-")]
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = _pyplot().subplots(figsize=(8, 4))
     x = np.arange(len(sens))
     ax.bar(x - 0.2, [row.paper for row in sens], 0.4, label="paper", color="0.6")
     ax.bar(x + 0.2, [row.model for row in sens], 0.4, label="exufinger", color="tab:blue")
@@ -537,11 +537,9 @@ def sensitivity_figure(rows: list[Row]) -> bytes:
 
 def _stimulation_figure(r: Result) -> bytes:
     """Joint angles, muscle forces and the stimulation current of a stimulation run."""
-    import matplotlib.pyplot as plt
-
     from exufinger.visual import plot_angles
 
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, gridspec_kw={"height_ratios": [1.6, 1]})
+    fig, (ax1, ax2) = _pyplot().subplots(2, 1, figsize=(8, 6), sharex=True, gridspec_kw={"height_ratios": [1.6, 1]})
     plot_angles(r, ax=ax1)
     ax1.set_title("fig8-stimulation (paper Fig. 8: 0 to 2 mA in 3 s, 1 s held, down in 3 s; 30 Hz)")
     for tn in r.tendons:
