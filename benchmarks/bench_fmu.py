@@ -31,6 +31,7 @@ HERE = Path(__file__).resolve().parent
 
 FINGER_VARIANTS: dict[str, dict[str, Any] | None] = {
     "finger": None,
+    "finger_bodies": {"simulation.chain": "bodies"},
     "finger_reeving": {"simulation.rope_model": "reeving"},
     "finger_reference_numerics": {
         "simulation.user_functions": "python",
@@ -47,11 +48,13 @@ FINGER_VARIANTS: dict[str, dict[str, Any] | None] = {
 }
 """Finger FMUs timed, as overrides of exufinger.cosim.variables.fmu_default_params: ``finger`` is the FMU as
 ``exufinger fmu build`` makes it (symbolic user functions, adaptive steps, Newton tolerance 1e-5,
-moment-arm ropes); ``finger_reeving`` the same with Exudyn's reeving systems (the FMU default before the
-moment-arm ropes); ``finger_reference_numerics`` has the reference numerics (Python user functions, fixed
-0.1 ms steps, Newton tolerance 1e-8, reeving systems); ``finger_symbolic_fixed`` only the symbolic
-user functions; ``finger_excitation`` is the FMU as built, driven by its muscles (drive = 'excitation', both
-excitations :data:`EXCITATION`: the muscles pull the finger to its joint ends within the 0.5 s)."""
+moment-arm ropes, the kinematic tree); ``finger_bodies`` the same with a rigid body per phalanx (the FMU
+default before the tree); ``finger_reeving`` the same with Exudyn's reeving systems, and so with the bodies
+(the FMU default before the moment-arm ropes); ``finger_reference_numerics`` has the reference numerics
+(Python user functions, fixed 0.1 ms steps, Newton tolerance 1e-8, reeving systems);
+``finger_symbolic_fixed`` only the symbolic user functions; ``finger_excitation`` is the FMU as built,
+driven by its muscles (drive = 'excitation', both excitations :data:`EXCITATION`: the muscles pull the finger
+to its joint ends within the 0.5 s)."""
 EXCITATION = 0.03
 """Excitation of both muscles in the ``finger_excitation`` runs."""
 
@@ -155,7 +158,8 @@ def _time_in_subprocess(fmu_path: Path, step: float, stop: float, io: bool, exci
 
 def fmu_cost(step: float = 1e-3, stop: float = 0.5, repeat: int = 3, accuracy: bool = True) -> dict[str, Any]:
     """Per FMU (the :data:`FINGER_VARIANTS` and the empty one) and loop form: the fastest of ``repeat``
-    timed runs of ``stop/step`` communication steps; with ``accuracy`` also :func:`ramp_accuracy`."""
+    timed runs of ``stop/step`` communication steps, the FMUs and forms taking turns in each round; with
+    ``accuracy`` also :func:`ramp_accuracy`."""
     import exufinger as ef
     from exufinger.cosim.tools import build_fmu, build_script_fmu
     from exufinger.cosim.variables import fmu_default_params
@@ -177,18 +181,25 @@ def fmu_cost(step: float = 1e-3, stop: float = 0.5, repeat: int = 3, accuracy: b
                         "simulation.step_tolerance",
                         "simulation.newton_tolerance",
                         "simulation.rope_model",
+                        "simulation.chain",
                     )
                 }
             }
         out["empty"] = {}
-        for name, path in fmus.items():
-            for form, io in (("do_step", False), ("with_io", True)):
+        forms = (("do_step", False), ("with_io", True))
+        runs: dict[tuple[str, str], list[dict[str, Any]]] = {(n, f): [] for n in fmus for f, _ in forms}
+        for _ in range(repeat):  # interleaved, so that a slow phase of the machine hits every FMU alike
+            for name, path in fmus.items():
                 excitation = EXCITATION if name == "finger_excitation" else None
-                runs = [_time_in_subprocess(path, step, stop, io, excitation) for _ in range(repeat)]
-                ok = [r for r in runs if "error" not in r]
-                out[name][form] = min(ok, key=lambda r: r["wall_s"]) if ok else runs[0]
-            if accuracy and name not in ("empty", "finger_excitation"):  # (the Fig. 6 ramp is a length drive)
-                out[name]["accuracy"] = ramp_accuracy(path, step)
+                for form, io in forms:
+                    runs[name, form].append(_time_in_subprocess(path, step, stop, io, excitation))
+        for (name, form), timed in runs.items():
+            ok = [r for r in timed if "error" not in r]
+            out[name][form] = min(ok, key=lambda r: r["wall_s"]) if ok else timed[0]
+        if accuracy:
+            for name, path in fmus.items():
+                if name not in ("empty", "finger_excitation"):  # (the Fig. 6 ramp is a length drive)
+                    out[name]["accuracy"] = ramp_accuracy(path, step)
     return out
 
 

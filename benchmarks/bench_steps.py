@@ -10,8 +10,9 @@ exufinger.params.NUMERICS), so that a step is the same step in each:
 - ``python``: the reference numerics, eq. (1) and the drive as Python user functions (the readable reference);
 - ``symbolic``: ``simulation.user_functions = "symbolic"`` (exufinger.model.symbolic);
 - ``symbolic_moment_arm``: symbolic and ``simulation.rope_model = "moment_arm"`` (exufinger.model.ropes): the
-  same model with the ropes' Exudyn element replaced, the FMU's choice; below the floor, which keeps the
-  reeving systems;
+  same model with the ropes' Exudyn element replaced; below the floor, which keeps the reeving systems;
+- ``symbolic_moment_arm_tree``: the same on the kinematic tree (``simulation.chain = "tree"``), the FMU's
+  choice;
 - ``floor``: the same chain, ropes and drive with no Python user function at all: passive torques off,
   the drive's symbolic offset, and Exudyn's built-in linear torsional spring-dampers at each joint (K of
   Table 2 at the initial angle, B of Table 2, no torque in the initial posture).
@@ -38,6 +39,12 @@ VARIANT_OVERRIDES: dict[str, dict[str, Any]] = {
         **REFERENCE,
         "simulation.user_functions": "symbolic",
         "simulation.rope_model": "moment_arm",
+    },
+    "symbolic_moment_arm_tree": {
+        **REFERENCE,
+        "simulation.user_functions": "symbolic",
+        "simulation.rope_model": "moment_arm",
+        "simulation.chain": "tree",
     },
     "floor": {**REFERENCE, "simulation.user_functions": "symbolic", "passive.enabled": False},  # + add_linear_springs
 }
@@ -118,6 +125,7 @@ def step_cost(repeat: int = 5, t_span: float | None = None) -> dict[str, Any]:
         "ratio_symbolic_to_floor": best["symbolic"]["us_per_step"] / floor,
         "ratio_python_to_floor": best["python"]["us_per_step"] / floor,
         "ratio_symbolic_moment_arm_to_floor": best["symbolic_moment_arm"]["us_per_step"] / floor,
+        "ratio_symbolic_moment_arm_tree_to_floor": best["symbolic_moment_arm_tree"]["us_per_step"] / floor,
         "speedup_symbolic_over_python": best["python"]["us_per_step"] / best["symbolic"]["us_per_step"],
         # the ratio of the fastest runs is the figure; the ratio of medians shows how load distorted it
         "ratio_symbolic_to_floor_of_medians": median["symbolic"] / median["floor"],
@@ -132,7 +140,7 @@ SIMULATE_VARIANTS = {
 }
 """Variants of :func:`simulate_wall`: the reference numerics, the same with symbolic user functions, the
 packaged defaults (the fast numerics) and the FMU's numerics (exufinger.cosim.variables.FMU_NUMERICS:
-symbolic, adaptive steps, Newton tolerance 1e-5, moment-arm ropes)."""
+symbolic, adaptive steps, Newton tolerance 1e-5, moment-arm ropes, the kinematic tree)."""
 
 
 def simulate_wall(repeat: int = 3) -> dict[str, Any]:

@@ -160,6 +160,14 @@ def _load_average() -> list[float] | None:
         return None
 
 
+def _python_loop_ms() -> float:
+    """Machine speed: the fastest of 7 runs of ``sum(range(10**6))`` [ms]. Records made on different machines
+    (or in different phases of a shared one) compare through it."""
+    import timeit
+
+    return round(1e3 * min(timeit.repeat("sum(range(10**6))", number=1, repeat=7)), 2)
+
+
 def check_targets(results: dict[str, Any]) -> dict[str, Any]:
     """Each performance target: the measured figure and whether it is met (None: not measured)."""
     measured: dict[str, float | None] = {k: None for k in TARGETS}
@@ -207,6 +215,7 @@ def run(sections: list[str], repeat: int, quick: bool) -> dict[str, Any]:
             "exudyn": exudyn.__version__,
             "exufinger": ef.__version__,
             "load_average_start": _load_average(),
+            "python_loop_ms_start": _python_loop_ms(),
         },
         "quick": quick,
     }
@@ -233,6 +242,7 @@ def run(sections: list[str], repeat: int, quick: bool) -> dict[str, Any]:
             results[name] = bench_scaling.scaling(repeat, quick)
         results[name]["section_wall_s"] = round(time.perf_counter() - t0, 2)
     results["machine"]["load_average_end"] = _load_average()
+    results["machine"]["python_loop_ms_end"] = _python_loop_ms()
     results["total_wall_s"] = round(time.perf_counter() - t_all, 2)
     if not quick:
         results["targets"] = check_targets(results)

@@ -418,6 +418,12 @@ def performance_figures() -> str:
         ("cost per step, Python user functions", step("python"), "", ""),
         ("cost per step, symbolic user functions", step("symbolic"), "", ""),
         ("cost per step, symbolic with moment-arm ropes", step("symbolic_moment_arm"), "", ""),
+        (
+            "cost per step, symbolic with moment-arm ropes on the kinematic tree",
+            step("symbolic_moment_arm_tree"),
+            "",
+            "",
+        ),
         ("cost per step, engine floor (reeving ropes)", step("floor"), "", ""),
         ("symbolic / floor", f"**{steps['ratio_symbolic_to_floor']:.2f}** (ratio of medians "
          f"{steps['ratio_symbolic_to_floor_of_medians']:.2f})", targets["step_cost_ratio_symbolic_to_floor"]["target"],
@@ -436,6 +442,9 @@ def performance_figures() -> str:
          "RTF " + targets["fmu_real_time_factor_with_io"]["target"], met("fmu_real_time_factor_with_io")),
         ("FMU as built, driven by its muscles (excitation 0.03), doStep only / with inputs and outputs",
          f"{rtf('finger_excitation')} / RTF {fmu['finger_excitation']['with_io']['real_time_factor']:.1f}", "", ""),
+        ("FMU with a rigid body per phalanx (`simulation.chain = bodies`), doStep only / with inputs and outputs",
+         f"{rtf('finger_bodies')}{accuracy('finger_bodies')} / "
+         f"RTF {fmu['finger_bodies']['with_io']['real_time_factor']:.1f}", "", ""),
         ("FMU with the reeving ropes, doStep only", f"{rtf('finger_reeving')}{accuracy('finger_reeving')}", "", ""),
         ("FMU with the reference numerics, doStep only",
          rtf("finger_reference_numerics") + accuracy("finger_reference_numerics"), "", ""),
@@ -450,6 +459,11 @@ def performance_figures() -> str:
         *_peer_rows(b.get("peer", {}), targets),
     ]  # fmt: skip
     load = f"load average {m['load_average_start'][0]} at the start, {m['load_average_end'][0]} at the end"
+    if "python_loop_ms_start" in m:
+        load += (
+            f", machine speed `sum(range(10**6))` {m['python_loop_ms_start']:.1f} ms at the start and "
+            f"{m['python_loop_ms_end']:.1f} ms at the end"
+        )
     lines = [
         f"From docs/performance/benchmarks.json: exufinger {m['exufinger']}, {m['cpus']} CPUs, Python {m['python']}, "
         f"Exudyn {m['exudyn']}, {load}; `{b['command']}` ({b['total_wall_s']:.0f} s in all).",
@@ -579,7 +593,8 @@ def fmu_cost_table() -> str:
     bench = json.loads(BENCHMARKS.read_text(encoding="utf-8"))
     fmu, targets, machine = bench["fmu"], bench["targets"], bench["machine"]
     labels = {
-        "finger": "as built (symbolic, adaptive steps, Newton 1e-5, moment-arm ropes)",
+        "finger": "as built (symbolic, adaptive steps, Newton 1e-5, moment-arm ropes, kinematic tree)",
+        "finger_bodies": "the same with a rigid body per phalanx (`simulation.chain = bodies`)",
         "finger_excitation": "as built, driven by its muscles (`drive = excitation`, both excitations 0.03)",
         "finger_reeving": "the same with the reeving ropes (`simulation.rope_model = reeving`, for pulley removal)",
         "finger_reference_numerics": "reference numerics (Python user functions, fixed 0.1 ms steps, reeving ropes)",

@@ -88,7 +88,7 @@ def test_the_command_line_switches_the_numerics(capsys):
     assert main(["params", "fig6-passive", "--json", "--numerics", "reference"]) == 0
     sim = json.loads(capsys.readouterr().out)["params"]["simulation"]
     assert {
-        f"simulation.{k}": sim[k] for k in ("user_functions", "step_control", "newton_tolerance", "rope_model")
+        f"simulation.{k}": sim[k] for k in ("user_functions", "step_control", "newton_tolerance", "rope_model", "chain")
     } == (NUMERICS["reference"])
     assert (
         main(

@@ -358,13 +358,20 @@ def test_benchmark_suite_quick_run_writes_its_json(tmp_path):
     res = json.loads(out.read_text())
     assert res["schema"] == "exufinger-benchmarks/1" and res["quick"] is True
     variants = res["step_cost"]["variants"]
-    assert set(variants) == {"python", "symbolic", "symbolic_moment_arm", "floor"}
+    assert set(variants) == {"python", "symbolic", "symbolic_moment_arm", "symbolic_moment_arm_tree", "floor"}
     assert all(v["us_per_step"] > 0 and v["newton_iterations_per_step"] >= 1 for v in variants.values())
     # the same trajectory for python and symbolic, a different one for the linear-spring floor
     assert np.allclose(variants["python"]["final_deg"], variants["symbolic"]["final_deg"], rtol=0, atol=2e-3)
     assert np.allclose(
         variants["symbolic"]["final_deg"], variants["symbolic_moment_arm"]["final_deg"], rtol=0, atol=2e-3
     )
+    assert np.allclose(  # the same chain in joint coordinates
+        variants["symbolic_moment_arm"]["final_deg"],
+        variants["symbolic_moment_arm_tree"]["final_deg"],
+        rtol=0,
+        atol=1e-4,
+    )
+    assert res["machine"]["python_loop_ms_start"] > 0 and res["machine"]["python_loop_ms_end"] > 0
     assert (
         res["sweep"]["workers_1"]["backend"] == "serial" and res["sweep"]["workers_2"]["backend"] == "multiprocessing"
     )

@@ -14,6 +14,15 @@ def test_unknown_scenario_lists_known_ones():
     assert "fig6-passive" in str(info.value) and "fig99" in str(info.value)
 
 
+@pytest.mark.parametrize("given", [ef.default_params(), 6, None])
+def test_a_scenario_that_is_no_name_is_named_by_its_type_not_printed_whole(given):
+    with pytest.raises(ef.UnknownScenario) as info:
+        ef.simulate(given)
+    text = str(info.value)
+    assert f"expected a scenario name, got a {type(given).__name__}" in text and "fig6-passive" in text
+    assert len(text) < 400 and ("params=" in text) == isinstance(given, ef.Params)
+
+
 @pytest.mark.parametrize("name", scenarios.names("reproduction"))
 def test_scenario_reaches_stop_rule(name, run_cache):
     r = run_cache(name)

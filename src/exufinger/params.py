@@ -398,6 +398,11 @@ class Simulation:
     function of the joint angles that the joint sheaves give; faster, needs a sheave at every crossed
     joint; see exufinger.model.ropes) or 'auto' (moment-arm ropes for the tendons whose path allows them,
     reeving ropes for the others)."""
+    chain: str = _choice("bodies", "tree", "auto")
+    """Exudyn formulation of the phalanges: 'bodies' (one rigid body per phalanx held by revolute joints, the
+    reference), 'tree' (one ``ObjectKinematicTree`` over the three joint angles: the same chain in minimal
+    coordinates, faster; needs moment-arm ropes only, and symbolic user functions with the passive torques
+    on) or 'auto' (the tree where it can be used, else the bodies). See exufinger.model.build."""
 
     def watched_joints(self) -> tuple[str, ...]:
         """The joints the stop angle watches."""
@@ -472,6 +477,7 @@ ADDED_LATER: dict[str, Any] = {
     "simulation.step_tolerance": 1e-6,
     "simulation.newton_tolerance": 1e-8,
     "simulation.rope_model": "reeving",
+    "simulation.chain": "bodies",
     "joint_limits": {
         "enabled": False,
         "stiffness": 1e4,
@@ -989,19 +995,21 @@ NUMERICS: dict[str, dict[str, Any]] = {
         "simulation.step_control": "adaptive",
         "simulation.newton_tolerance": 1e-6,
         "simulation.rope_model": "auto",
+        "simulation.chain": "bodies",
     },
     "reference": {
         "simulation.user_functions": "python",
         "simulation.step_control": "fixed",
         "simulation.newton_tolerance": 1e-8,
         "simulation.rope_model": "reeving",
+        "simulation.chain": "bodies",
     },
 }
 """The two sets of numerics (the same model, docs/MODEL.md "Numerics"): ``fast``, the packaged default
 (exudyn.symbolic user functions, adaptive steps, Newton tolerance 1e-6, moment-arm ropes wherever the
-routing allows them), and ``reference`` (Python user functions, fixed steps of ``simulation.step``, Exudyn's
-default Newton tolerance, the reeving system), against which the fast ones are verified
-(tests/test_numerics.py: every reproduction row within 0.01 deg and 1 ms)."""
+routing allows them, rigid bodies), and ``reference`` (Python user functions, fixed steps of
+``simulation.step``, Exudyn's default Newton tolerance, the reeving system, rigid bodies), against which
+the fast ones are verified (tests/test_numerics.py: every reproduction row within 0.01 deg and 1 ms)."""
 
 
 def with_numerics(params: Params, numerics: str) -> Params:

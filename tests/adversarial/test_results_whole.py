@@ -155,6 +155,22 @@ def test_a_folder_with_other_files_is_refused_before_any_work(tmp_path):
         ResultFolder(tmp_path / "file", ("*",), "sweep").check()
 
 
+def test_another_commands_write_probe_is_not_a_foreign_file(tmp_path):
+    """A concurrent command into the same folder checks it is writable with a probe file that exists for an
+    instant (CI caught one seen as foreign); a probe-like name below the top, or any other dot file, still is."""
+    from exufinger.simulation.files import WRITE_PROBE_PREFIX
+
+    target = tmp_path / "out"
+    (target / "runs").mkdir(parents=True)
+    (target / "sweep.csv").write_text("old")
+    (target / f"{WRITE_PROBE_PREFIX}k2x9a1").write_text("")
+    assert foreign_entries(target, ("sweep.*", "runs/*")) == []
+    ResultFolder(target, ("sweep.*", "runs/*"), "sweep").check()
+    (target / "runs" / f"{WRITE_PROBE_PREFIX}zz").write_text("")
+    (target / ".exufinger-notes").write_text("")
+    assert foreign_entries(target, ("sweep.*",)) == [".exufinger-notes", "runs/"]
+
+
 def _writer(target: str, tag: str, rounds: int) -> None:
     for k in range(rounds):
         with ResultFolder(target, ("*",), "test") as folder:

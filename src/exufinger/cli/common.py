@@ -23,6 +23,7 @@ from exufinger.params import (
     with_overrides,
 )
 from exufinger.simulation import scenarios
+from exufinger.simulation.files import WRITE_PROBE_PREFIX
 from exufinger.simulation.runner import scenario_params
 
 EXIT_INPUT = 2
@@ -138,7 +139,7 @@ def check_writable(out: Path) -> None:
     that concurrent commands into one folder do not trip over each other)."""
     try:
         out.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".exufinger-write-test.", dir=out)
+        fd, probe = tempfile.mkstemp(prefix=WRITE_PROBE_PREFIX, dir=out)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:

@@ -82,7 +82,8 @@ def add_commands(subparsers: Any, common: argparse.ArgumentParser) -> None:
         "--set/--params choose the parameter set packed into the FMU; its FMU "
         "parameters start from those values. Without --params the packaged paper "
         "defaults are used with the FMU's numerics (symbolic user functions, "
-        "adaptive steps, Newton tolerance 1e-5: exufinger.cosim.variables.FMU_NUMERICS); "
+        "adaptive steps, Newton tolerance 1e-5, moment-arm ropes, the kinematic tree wherever those allow it: "
+        "exufinger.cosim.variables.FMU_NUMERICS); "
         "e.g. --set simulation.step_control=fixed restores the library's fixed "
         "0.1 ms steps.",
     )

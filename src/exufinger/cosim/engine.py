@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import operator
 from typing import Any, Mapping
 
 import exudyn as exu
@@ -73,9 +74,12 @@ class FingerCoSim:
         self._previous: tuple[float, dict[str, float]] | None = None
         self._sampler = Sampler(self.model)
         position = {name: i for i, name in enumerate(self._sampler.names)}
-        self._output_plan = [(name, position.get(name), kind == "Boolean") for name, (kind, _, _) in OUTPUTS.items()]
-        """Per output: its name, its position among the sampler's values (None: not a signal of these
-        parameters) and whether it is Boolean."""
+        absent = len(self._sampler.names)  # the 0.0 appended to the values
+        self._output_names = tuple(OUTPUTS)
+        self._output_values = operator.itemgetter(*(position.get(name, absent) for name in OUTPUTS))
+        """The outputs' values, in :data:`OUTPUTS` order, from the sampler's values with a 0.0 appended (the
+        value of every output that is not a signal of these parameters)."""
+        self._output_booleans = tuple(name for name, (kind, _, _) in OUTPUTS.items() if kind == "Boolean")
         self._after_step()
 
     @property
@@ -173,14 +177,13 @@ class FingerCoSim:
         return self._outputs
 
     def _compute_outputs(self) -> dict[str, float | bool]:
-        # the outputs are signals of the same name; the Boolean ones are recorded as 1.0 / 0.0
+        # the outputs are signals of the same name, the Boolean ones recorded as 1.0 / 0.0; a tendon (or
+        # muscle) the parameters lack outputs 0 (false), see FMU_TENDONS
         values = self._sampler.values(self.time, self._state)
-        out: dict[str, float | bool] = {}
-        for name, index, boolean in self._output_plan:
-            if index is None:  # a tendon (or muscle) the parameters lack: 0 (false), see FMU_TENDONS
-                out[name] = False if boolean else 0.0
-            else:
-                out[name] = values[index] == 1.0 if boolean else values[index]
+        values.append(0.0)
+        out: dict[str, float | bool] = dict(zip(self._output_names, self._output_values(values)))
+        for name in self._output_booleans:
+            out[name] = out[name] == 1.0
         return out
 
     # -- state ---------------------------------------------------------------------------------

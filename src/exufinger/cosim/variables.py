@@ -131,6 +131,13 @@ PARAMETERS: dict[str, tuple[str, str]] = {
         "the pulley-removal experiments), or 'auto' (moment-arm ropes for the tendons "
         "whose routing allows them, reeving systems for the others)",
     ),
+    "simulation.chain": (
+        "fixed",
+        "Exudyn formulation of the phalanges: 'tree' (one kinematic tree over the three joint angles; needs "
+        "moment-arm ropes only, and symbolic user functions with the passive torques on), 'bodies' (a rigid "
+        "body per phalanx with revolute joints, the reference) or 'auto' (the tree where those allow it, else "
+        "the bodies)",
+    ),
     "simulation.user_functions": (
         "fixed",
         "passive torques and drive as Python user functions ('python', the "
@@ -156,10 +163,12 @@ FMU_NUMERICS: dict[str, Any] = {
     "simulation.step_control": "adaptive",
     "simulation.newton_tolerance": 1e-5,
     "simulation.rope_model": "moment_arm",
+    "simulation.chain": "auto",
 }
 """What an FMU built from the packaged defaults changes in them: the numerics that make it run faster
 than real time. The model is the same (the moment-arm ropes are the reeving system's force law on the
-same path length, see exufinger.model.ropes); docs/PERFORMANCE.md gives what this costs in accuracy."""
+same path length, see exufinger.model.ropes; the kinematic tree is the same chain in joint coordinates,
+wherever the other settings allow it); docs/PERFORMANCE.md gives what this costs in accuracy."""
 
 
 def fmu_default_params(preset: str = "paper") -> Params:

@@ -35,6 +35,7 @@ from exudyn.itemInterface import (
     ObjectConnectorTorsionalSpringDamper,
     ObjectGenericODE2,
     ObjectGround,
+    ObjectKinematicTree,
     ObjectMass1D,
     ObjectRigidBody2D,
     RevoluteJoint2D,
@@ -45,6 +46,7 @@ from exudyn.itemInterface import (
     VObjectConnectorTorsionalSpringDamper,
     VObjectGenericODE2,
     VObjectGround,
+    VObjectKinematicTree,
     VObjectMass1D,
     VObjectRigidBody2D,
     VRevoluteJoint2D,
@@ -53,7 +55,7 @@ from exudyn.itemInterface import (
 from exufinger.model import passive as passive_torque
 from exufinger.model.colours import BONE_RGBA, JOINT_RGBA, tendon_rgba
 from exufinger.model.history import History
-from exufinger.model.kinematics import flexion, segment_poses, to_world
+from exufinger.model.kinematics import flexion, segment_poses, to_world, tree_flexion
 from exufinger.model.muscle import Activation, Musculotendon, recruitment
 from exufinger.model.ropes import MomentArmRopes, moment_arm_tendons, rope_model_problems
 from exufinger.model.routing import PathElement, path_problems, reeving, straight_length, tendon_path
@@ -177,6 +179,9 @@ class FingerModel:
     The moment-arm ropes (every tendon's with ``simulation.rope_model = "moment_arm"``, else the dorsal
     ones') are not in ``ropes``: ``rope_forces`` is the one ObjectGenericODE2 that applies their forces, and
     ``moment_arm_ropes`` holds its force law (both None without such a rope).
+    With ``tree`` (``simulation.chain``) the phalanges are one ``ObjectKinematicTree``: every phalanx's
+    ``nodes``/``bodies`` entry is its node and object, ``joints`` is empty, and the three rotation
+    coordinates are the joint coordinates (each phalanx's rotation relative to its proximal segment).
     """
 
     params: Params
@@ -196,6 +201,8 @@ class FingerModel:
     """Path length of each tendon at t = 0 [m]."""
     reference_phi: dict[str, float]
     history: History
+    tree: bool = False
+    """The phalanges are one kinematic tree (see the class docstring), not three rigid bodies."""
     symbolic_passive: SymbolicPassive | None = None
     symbolic_drive: SymbolicDrive | None = None
     symbolic_muscles: SymbolicMuscles | None = None
@@ -214,16 +221,23 @@ class FingerModel:
 
     @property
     def reference_rotations(self) -> tuple[float, float, float]:
-        """Reference rotations [rad, about +z] of the proximal, middle and distal phalanx nodes."""
+        """Reference values [rad, about +z] of the rotation coordinates of the proximal, middle and distal
+        phalanx: their absolute rotations, or with :attr:`tree` their rotations relative to the proximal
+        segment."""
         r = self.reference_phi
         return r["proximal"], r["middle"], r["distal"]
 
     # -- state access ------------------------------------------------------------------------
     def rotation_indices(self) -> tuple[int, int, int]:
-        """ODE2 indices of the rotation coordinates of the proximal, middle and distal phalanx."""
+        """ODE2 indices of the rotation coordinates of the proximal, middle and distal phalanx (see
+        :attr:`reference_rotations`)."""
         if self._rotation_indices is None:
-            i0, i1, i2 = (self.mbs.GetNodeODE2Index(self.nodes[s]) + 2 for s in SEGMENTS[1:])
-            self._rotation_indices = (i0, i1, i2)
+            if self.tree:
+                i = self.mbs.GetNodeODE2Index(self.nodes["proximal"])
+                self._rotation_indices = (i, i + 1, i + 2)
+            else:
+                i0, i1, i2 = (self.mbs.GetNodeODE2Index(self.nodes[s]) + 2 for s in SEGMENTS[1:])
+                self._rotation_indices = (i0, i1, i2)
         return self._rotation_indices
 
     def coordinates(self) -> tuple[list[float], list[float]]:
@@ -239,6 +253,8 @@ class FingerModel:
         q, v = coordinates if coordinates is not None else self.coordinates()
         i0, i1, i2 = self.rotation_indices()
         r0, r1, r2 = self.reference_rotations
+        if self.tree:
+            return tree_flexion((r0 + q[i0], r1 + q[i1], r2 + q[i2])), tree_flexion((v[i0], v[i1], v[i2]))
         return flexion((r0 + q[i0], r1 + q[i1], r2 + q[i2])), flexion((v[i0], v[i1], v[i2]))
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -253,12 +269,16 @@ class FingerModel:
         simulated further."""
         mbs = self.mbs
         q = np.array(mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Initial))
-        poses = segment_poses(self.params, angles_rad)
-        for s in SEGMENTS[1:]:
-            ref = mbs.GetNodeParameter(self.nodes[s], "referenceCoordinates")
-            com = to_world(poses[s], (self.params.segment.phalanx(s).com, 0.0))
-            i = mbs.GetNodeODE2Index(self.nodes[s])
-            q[i : i + 3] = [com[0] - ref[0], com[1] - ref[1], poses[s][1] - ref[2]]
+        if self.tree:
+            for i, a, r in zip(self.rotation_indices(), angles_rad, self.reference_rotations):
+                q[i] = -float(a) - r
+        else:
+            poses = segment_poses(self.params, angles_rad)
+            for s in SEGMENTS[1:]:
+                ref = mbs.GetNodeParameter(self.nodes[s], "referenceCoordinates")
+                com = to_world(poses[s], (self.params.segment.phalanx(s).com, 0.0))
+                i = mbs.GetNodeODE2Index(self.nodes[s])
+                q[i : i + 3] = [com[0] - ref[0], com[1] - ref[1], poses[s][1] - ref[2]]
         for tn in self.tendons:
             q[mbs.GetNodeODE2Index(self.rope_nodes[tn])] = (shortening or {}).get(tn, 0.0)
         for config in (exu.ConfigurationType.Current, exu.ConfigurationType.Visualization):
@@ -376,19 +396,59 @@ def build_problems(params: Params) -> list[str]:
     """Everything that keeps :func:`build_model` from building ``params``, one line each (empty: none):
     invalid values, path geometry, a rope model the routing cannot use."""
     problems = validate(as_params(params))
-    return problems or path_problems(params) + rope_model_problems(params)
+    return problems or path_problems(params) + rope_model_problems(params) + chain_problems(params)
+
+
+def uses_tree(params: Params) -> bool:
+    """True if the phalanges are one kinematic tree (``simulation.chain`` 'tree', or 'auto' where the tree can be
+    used: every rope a moment-arm rope, and symbolic user functions if the passive torques are on), False for
+    rigid bodies."""
+    chain = params.simulation.chain
+    if chain == "auto":
+        return not _tree_obstacles(params)
+    return chain == "tree"
+
+
+def _tree_obstacles(params: Params) -> list[str]:
+    out = []
+    if params.simulation.user_functions != "symbolic" and params.passive.enabled:
+        out.append(
+            "simulation.user_functions = 'symbolic' with the passive torques on (their Python reference is a "
+            "torsional connector between two bodies)"
+        )
+    reeving_ropes = [t for t in params.tendons if t not in moment_arm_tendons(params)]
+    if reeving_ropes:
+        out.append(
+            f"moment-arm ropes only (the {' and '.join(reeving_ropes)} rope is a reeving system, which needs the "
+            f"bodies' markers; simulation.rope_model = {params.simulation.rope_model!r})"
+        )
+    return out
+
+
+def chain_problems(params: Params) -> list[str]:
+    """Why ``simulation.chain = 'tree'`` cannot be used with these parameters (empty list: it can, or another
+    chain is asked for)."""
+    if params.simulation.chain != "tree":
+        return []
+    return [
+        f"simulation.chain = 'tree' needs {need}; use simulation.chain = 'bodies' (or 'auto')"
+        for need in _tree_obstacles(params)
+    ]
 
 
 @dataclass
 class _Chain:
     """The bodies of a model under construction: node and body numbers per phalanx, the body carrying each
-    segment (the ground for the metacarpal) and each phalanx's reference rotation [rad]."""
+    segment (the ground for the metacarpal) and the reference value [rad] of each phalanx's rotation
+    coordinate: its absolute rotation, or with ``tree`` its rotation relative to the proximal segment (every
+    phalanx then has the tree's one node and object)."""
 
     params: Params
     nodes: dict[str, int]
     bodies: dict[str, int]
     segment_body: dict[str, int]
     reference_phi: dict[str, float]
+    tree: bool = False
 
     def local(self, segment: str, p) -> tuple[float, float]:
         """Segment-frame point -> body-local point (bodies are referenced at their centre of mass)."""
@@ -418,13 +478,20 @@ def build_model(params: Params, drive: str | None = None) -> FingerModel:
     SC = exu.SystemContainer()
     mbs = SC.AddSystem()
     theta0 = np.radians(params.initial.angles_deg())
-    chain = _add_segments(mbs, params, theta0)
-    joints, joint_markers = _add_joints(mbs, params, chain)
+    if uses_tree(params):
+        chain = _add_tree(mbs, params, theta0)
+        joints: dict[str, int] = {}
+        joint_markers: dict[str, tuple[int, int]] = {}
+    else:
+        chain = _add_segments(mbs, params, theta0)
+        joints, joint_markers = _add_joints(mbs, params, chain)
     history = History(params.passive.history_delay, theta0)
     symbolic = params.simulation.user_functions == "symbolic"
-    # one-coordinate copies of the phalanx rotations, for the ObjectGenericODE2 force functions
-    copies = bool(moment_arm_tendons(params)) or (symbolic and params.passive.enabled)
-    rotation_nodes = _rotation_copies(mbs, chain.nodes) if copies else []
+    if chain.tree:  # the ObjectGenericODE2 force functions act on the tree's three joint coordinates
+        rotation_nodes = [chain.nodes["proximal"]]
+    else:  # on one-coordinate copies of the phalanx rotations
+        copies = bool(moment_arm_tendons(params)) or (symbolic and params.passive.enabled)
+        rotation_nodes = _rotation_copies(mbs, chain.nodes) if copies else []
     sym_passive, springs = _add_passive(mbs, params, chain, joint_markers, history, rotation_nodes, theta0)
 
     ground_node = mbs.AddNode(NodePointGround())
@@ -433,7 +500,7 @@ def build_model(params: Params, drive: str | None = None) -> FingerModel:
     sym_drive = SymbolicDrive(params.tendons) if symbolic else None
     sym_muscles = SymbolicMuscles(params.tendons) if symbolic and drive in MUSCLE_MODES else None
     ropes = _add_ropes(mbs, params, chain, theta0, model_drive, sym_drive, sym_muscles, ground_coord, rotation_nodes)
-    limits = _add_joint_limits(mbs, params, chain.nodes, ground_coord, theta0) if params.joint_limits.enabled else {}
+    limits = _add_joint_limits(mbs, params, chain, ground_coord, theta0) if params.joint_limits.enabled else {}
     mbs.Assemble()
     if ropes.reeving:
         reeving_lengths = _set_rope_reference_lengths(mbs, params, ropes.reeving)
@@ -451,6 +518,7 @@ def build_model(params: Params, drive: str | None = None) -> FingerModel:
         springs=springs,
         **ropes.model_fields(),
         reference_phi=chain.reference_phi,
+        tree=chain.tree,
         history=history,
         symbolic_passive=sym_passive,
         symbolic_drive=sym_drive,
@@ -468,7 +536,8 @@ def _add_passive(
         return None, {}
     sym_passive = None
     if params.simulation.user_functions == "symbolic":
-        sym_passive = SymbolicPassive(params.passive, [chain.reference_phi[s] for s in SEGMENTS[1:]], theta0)
+        reference = [chain.reference_phi[s] for s in SEGMENTS[1:]]
+        sym_passive = SymbolicPassive(params.passive, reference, theta0, tree=chain.tree)
     return sym_passive, _add_passive_torques(mbs, params, joint_markers, history, rotation_nodes, sym_passive)
 
 
@@ -546,19 +615,65 @@ def _add_ropes(
     return out
 
 
+def _bone_radius(params: Params) -> dict[str, float]:
+    return {s: 0.25 * params.segment.phalanx(s).diameter_proximal for s in SEGMENTS[1:]}
+
+
+def _add_metacarpal(mbs, params: Params) -> int:
+    """The metacarpal: the ground, drawn as its bone."""
+    radius = _bone_radius(params)["proximal"]
+    graphics_data = _bone_graphics(-params.segment.metacarpal.length, 0.0, radius, joint=False)
+    return mbs.AddObject(ObjectGround(visualization=VObjectGround(graphicsData=graphics_data)))
+
+
+def _add_tree(mbs, params: Params, theta0) -> _Chain:
+    """The metacarpal (on the ground) and the phalanges as one ``ObjectKinematicTree`` at the initial posture
+    ``theta0`` [rad]: three revolute joints about z, each coordinate a phalanx's rotation relative to its
+    proximal segment (minus the joint's flexion), link frames the segment frames of
+    exufinger.model.kinematics (origin at the proximal joint centre, x along the bone)."""
+    ground = _add_metacarpal(mbs, params)
+    phalanges = [params.segment.phalanx(s) for s in SEGMENTS[1:]]
+    radius = _bone_radius(params)
+    reference = [-float(a) for a in theta0]
+    node = mbs.AddNode(
+        NodeGenericODE2(
+            referenceCoordinates=reference,
+            initialCoordinates=[0.0, 0.0, 0.0],
+            initialCoordinates_t=[0.0, 0.0, 0.0],
+            numberOfODE2Coordinates=3,
+        )
+    )
+    tree = mbs.AddObject(
+        ObjectKinematicTree(
+            nodeNumber=node,
+            jointTypes=[exu.JointType.RevoluteZ] * 3,
+            linkParents=[-1, 0, 1],
+            jointTransformations=exu.Matrix3DList([np.eye(3)] * 3),
+            jointOffsets=exu.Vector3DList([[0.0, 0.0, 0.0]] + [[seg.length, 0.0, 0.0] for seg in phalanges[:2]]),
+            # only the inertia about z acts in the plane
+            linkInertiasCOM=exu.Matrix3DList([np.eye(3) * seg.inertia for seg in phalanges]),
+            linkCOMs=exu.Vector3DList([[seg.com, 0.0, 0.0] for seg in phalanges]),
+            linkMasses=[seg.mass for seg in phalanges],
+            gravity=[0.0, 0.0, 0.0],
+            visualization=VObjectKinematicTree(
+                graphicsDataList=[
+                    _bone_graphics(0.0, seg.length, radius[s], joint=True) for s, seg in zip(SEGMENTS[1:], phalanges)
+                ]
+            ),
+        )
+    )
+    chain = _Chain(params, {}, {}, {"metacarpal": ground}, {}, tree=True)
+    for s, ref in zip(SEGMENTS[1:], reference):
+        chain.nodes[s], chain.bodies[s], chain.segment_body[s] = node, tree, tree
+        chain.reference_phi[s] = ref
+    return chain
+
+
 def _add_segments(mbs, params: Params, theta0) -> _Chain:
     """The metacarpal (on the ground) and one rigid body per phalanx at the initial posture ``theta0`` [rad]."""
     poses = segment_poses(params, theta0)
-    bone_radius = {s: 0.25 * params.segment.phalanx(s).diameter_proximal for s in SEGMENTS[1:]}
-    ground = mbs.AddObject(
-        ObjectGround(
-            visualization=VObjectGround(
-                graphicsData=_bone_graphics(
-                    -params.segment.metacarpal.length, 0.0, bone_radius["proximal"], joint=False
-                )
-            )
-        )
-    )
+    bone_radius = _bone_radius(params)
+    ground = _add_metacarpal(mbs, params)
     chain = _Chain(params, {}, {}, {"metacarpal": ground}, {})
     for s in SEGMENTS[1:]:
         seg = params.segment.phalanx(s)
@@ -778,7 +893,7 @@ def _add_moment_arm_ropes(
     coordinates, with the reeving system's force law on the linear path length (see exufinger.model.ropes)."""
     initial_length = {t: _initial_length(params, t, theta0, paths[t]) for t in tendons}
     reference = [chain.reference_phi[s] for s in SEGMENTS[1:]]
-    arm_ropes = MomentArmRopes(params, reference, theta0, initial_length, tendons)
+    arm_ropes = MomentArmRopes(params, reference, theta0, initial_length, tendons, tree=chain.tree)
     n = 3 + len(tendons)
     rope_forces = mbs.AddObject(
         ObjectGenericODE2(
@@ -811,21 +926,30 @@ def _set_rope_reference_lengths(mbs, params: Params, ropes: dict[str, int]) -> d
     return initial_length
 
 
-def _add_joint_limits(mbs, params: Params, nodes: dict[str, int], ground_coord: int, theta0) -> dict[str, int]:
-    """A limit stop past each joint's range (``params.joint_limits``). Each acts on theta_j - theta0_j =
-    q_proximal - q_distal, the displacement coordinates of the phalanx rotations about +z (flexion is a
-    rotation about -z; the metacarpal's is ``ground_coord``, 0): zero inside the range, stiffness times the
-    overshoot plus damping times the rate past either end."""
+def _add_joint_limits(mbs, params: Params, chain: _Chain, ground_coord: int, theta0) -> dict[str, int]:
+    """A limit stop past each joint's range (``params.joint_limits``). Each acts on theta_j - theta0_j: with
+    bodies q_proximal - q_distal, the displacement coordinates of the phalanx rotations about +z (flexion is a
+    rotation about -z; the metacarpal's is ``ground_coord``, 0), with the tree 0 - q_j, the displacement of
+    the joint coordinate: zero inside the range, stiffness times the overshoot plus damping times the rate
+    past either end."""
     lim = params.joint_limits
-    rotation = {s: mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nodes[s], coordinate=2)) for s in SEGMENTS[1:]}
-    rotation["metacarpal"] = ground_coord
+    if chain.tree:
+        node = chain.nodes["proximal"]
+        joint = [mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=i)) for i in range(3)]
+        pairs = [(joint[i], ground_coord) for i in range(3)]
+    else:
+        rotation = {
+            s: mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=chain.nodes[s], coordinate=2)) for s in SEGMENTS[1:]
+        }
+        rotation["metacarpal"] = ground_coord
+        pairs = [(rotation[SEGMENTS[i + 1]], rotation[SEGMENTS[i]]) for i in range(3)]
     connectors = {}
     for i, j in enumerate(JOINTS):
         rng = lim.joint(j)
         contact = mbs.AddNode(NodeGenericData(numberOfDataCoordinates=3, initialCoordinates=[0.0, 0.0, 0.0]))
         connectors[j] = mbs.AddObject(
             ObjectConnectorCoordinateSpringDamperExt(
-                markerNumbers=[rotation[SEGMENTS[i + 1]], rotation[SEGMENTS[i]]],
+                markerNumbers=list(pairs[i]),
                 nodeNumber=contact,
                 stiffness=0.0,
                 damping=0.0,

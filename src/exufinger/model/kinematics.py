@@ -22,6 +22,13 @@ def flexion(phi: Sequence) -> list:
     return [-phi[0], phi[0] - phi[1], phi[1] - phi[2]]
 
 
+def tree_flexion(rotation: Sequence) -> list:
+    """Joint flexion angles (MCP, PIP, DIP) [rad] from the rotations of the (proximal, middle, distal)
+    phalanges relative to their proximal segments [rad, about +z], the joint coordinates of a kinematic tree;
+    rates from rates alike. Floats or ``exudyn.symbolic.Real``."""
+    return [-rotation[0], -rotation[1], -rotation[2]]
+
+
 def chain(params: Params, angles_rad) -> list[tuple[float, float, float]]:
     """Origin x, y [m] and absolute rotation [rad, about +z] of the proximal, middle and distal phalanx
     frames, then the fingertip (the distal segment's end on its axis) with the distal rotation, for joint

@@ -31,7 +31,7 @@ from typing import Any, Sequence
 
 import exudyn as exu
 
-from exufinger.model.kinematics import flexion
+from exufinger.model.kinematics import flexion, tree_flexion
 from exufinger.model.routing import has_linear_length, palmar_tendons, tendon_path
 from exufinger.params import Params, Rope
 
@@ -91,11 +91,14 @@ class MomentArmRopes:
         theta0: Any,
         initial_length: dict[str, float],
         tendons: Sequence[str] | None = None,
+        tree: bool = False,
     ) -> None:
         """``reference_phi``: reference rotations [rad] of the (proximal, middle, distal) phalanges, to which
-        the rotation nodes add their displacement; ``theta0``: initial joint angles (MCP, PIP, DIP) [rad];
-        ``initial_length``: each tendon's path length at ``theta0`` [m]; ``tendons``: the ropes it carries
-        (default :func:`moment_arm_tendons`)."""
+        the rotation coordinates add their displacement (absolute rotations, or with ``tree`` the kinematic
+        tree's joint coordinates: rotations relative to the proximal segment); ``theta0``: initial joint
+        angles (MCP, PIP, DIP) [rad]; ``initial_length``: each tendon's path length at ``theta0`` [m];
+        ``tendons``: the ropes it carries (default :func:`moment_arm_tendons`)."""
+        self.tree = tree
         self.tendons = tuple(tendons) if tendons is not None else moment_arm_tendons(params)
         self.rope = params.rope
         self.reference_phi = tuple(float(p) for p in reference_phi)
@@ -134,16 +137,25 @@ class MomentArmRopes:
         the drive coordinate [m] of each of :attr:`tendons`): -F dL/dq on the rotations [N m], -F on the drive
         coordinates [N]."""
         ref = self.reference_phi
-        theta = flexion([ref[0] + q[0], ref[1] + q[1], ref[2] + q[2]])
-        omega = flexion(q_t)
+        rotation = [ref[0] + q[0], ref[1] + q[1], ref[2] + q[2]]
+        tree = self.tree
+        theta = tree_flexion(rotation) if tree else flexion(rotation)
+        omega = tree_flexion(q_t) if tree else flexion(q_t)
         out: list = [0.0] * (3 + len(self.tendons))
         for k, tendon in enumerate(self.tendons):
             f = self.tension(tendon, theta, omega, q[3 + k], q_t[3 + k])
             r = self.arms[tendon]
-            # dL/dphi from theta = flexion(phi) = (-phi0, phi0 - phi1, phi1 - phi2) and dL/dtheta_j = -r_j
-            out[0] = out[0] + f * (r[1] - r[0])
-            out[1] = out[1] + f * (r[2] - r[1])
-            out[2] = out[2] - f * r[2]
+            if tree:
+                # dL/dq_j = r_j from theta_j = -q_j and dL/dtheta_j = -r_j; a joint the tendon does not cross
+                # adds no term (a shorter symbolic expression)
+                for j in range(3):
+                    if r[j] != 0.0:
+                        out[j] = out[j] - f * r[j]
+            else:
+                # dL/dphi from theta = flexion(phi) = (-phi0, phi0 - phi1, phi1 - phi2) and dL/dtheta_j = -r_j
+                out[0] = out[0] + f * (r[1] - r[0])
+                out[1] = out[1] + f * (r[2] - r[1])
+                out[2] = out[2] - f * r[2]
             out[3 + k] = -f
         return out
 

@@ -31,7 +31,7 @@ from typing import Any, Callable, Sequence
 import exudyn as exu
 from exudyn.advancedUtilities import userFunctionArgsDict
 
-from exufinger.model.kinematics import flexion
+from exufinger.model.kinematics import flexion, tree_flexion
 from exufinger.model.passive import joint_torques
 from exufinger.params import JOINTS, Passive
 
@@ -133,9 +133,11 @@ def release(mbs: exu.MainSystem) -> None:
 class SymbolicPassive:
     """The passive torques of all three joints as one symbolic ``ObjectGenericODE2`` force function."""
 
-    def __init__(self, passive: Passive, reference_phi: Sequence[float], delayed0: Any):
+    def __init__(self, passive: Passive, reference_phi: Sequence[float], delayed0: Any, tree: bool = False):
         """``reference_phi``: reference rotations [rad] of the (proximal, middle, distal) phalanges, to
-        which the one-coordinate nodes add their displacement; ``delayed0``: initial joint angles [rad]."""
+        which the one-coordinate nodes add their displacement (with ``tree``: the kinematic tree's joint
+        coordinates, rotations relative to the proximal segment); ``delayed0``: initial joint angles [rad]."""
+        self.tree = tree
         self.passive = passive
         self.reference_phi = tuple(float(p) for p in reference_phi)
         self.delayed = [esym.Real(f"theta_delayed_{j}", float(v)) for j, v in zip(JOINTS, delayed0)]
@@ -154,6 +156,16 @@ class SymbolicPassive:
         def passive_torques(mbs, t, itemNumber, q, q_t):
             phi = [ref[i] + q[i] for i in range(3)]
             return generalized_torques(passive, phi, [q_t[i] for i in range(3)], delayed)
+
+        def tree_torques(mbs, t, itemNumber, q, q_t):
+            # a joint torque tau_j (positive flexes) does work tau_j dtheta_j = -tau_j dq_j
+            theta = tree_flexion([ref[i] + q[i] for i in range(3)])
+            tau = joint_torques(passive, theta, tree_flexion([q_t[i] for i in range(3)]), delayed)
+            return [-tau[0], -tau[1], -tau[2]]
+
+        if self.tree:
+            bind(mbs, generic_ode2, "ObjectGenericODE2", "forceUserFunction", tree_torques, 3)
+            return
 
         bind(mbs, generic_ode2, "ObjectGenericODE2", "forceUserFunction", passive_torques, 3)
 

@@ -114,10 +114,17 @@ class OutputFolderError(ValueError):
     """A result folder cannot be replaced: it holds files the command does not write, or is no folder."""
 
 
+WRITE_PROBE_PREFIX = ".exufinger-write-test."
+"""Name prefix of the empty file a command creates and removes at once to check that its output folder is
+writable (exufinger.cli.common.check_writable). Another command's probe is never foreign: commands run
+concurrently into one folder."""
+
+
 def foreign_entries(folder: Path, patterns: Iterable[str]) -> list[str]:
     """Everything in ``folder``, at any depth, that is not a result: relative paths matching none of
     ``patterns`` (fnmatch on the whole relative path, e.g. 'runs/*.csv'; a sub-folder counts as a result
-    if a pattern lies inside it and so does all it holds). Sorted; [] if ``folder`` does not exist."""
+    if a pattern lies inside it and so does all it holds) and not a write probe (:data:`WRITE_PROBE_PREFIX`)
+    at the top. Sorted; [] if ``folder`` does not exist."""
     if not folder.exists():
         return []
     if not folder.is_dir():
@@ -133,6 +140,8 @@ def foreign_entries(folder: Path, patterns: Iterable[str]) -> list[str]:
                 dirs.remove(name)  # not descended into: reported as a whole
         for name in files:
             rel = (base / name).as_posix()
+            if rel.startswith(WRITE_PROBE_PREFIX):
+                continue
             if (
                 Path(root, name).is_symlink()
                 or not Path(root, name).is_file()

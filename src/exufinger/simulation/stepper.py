@@ -9,7 +9,7 @@ import weakref
 import exudyn as exu
 
 from exufinger.model.build import FingerModel, SimulationError
-from exufinger.model.kinematics import flexion
+from exufinger.model.kinematics import flexion, tree_flexion
 from exufinger.params import MUSCLE_MODES
 from exufinger.simulation import interrupts
 
@@ -64,7 +64,8 @@ class Stepper:
     ``simulation.step``. ``"adaptive"``: each chunk is split into equal steps of the size the local error
     estimate of the previous chunk proposes, between ``simulation.step`` and the whole chunk. The estimate
     is the Zienkiewicz-Xie one for Newmark-type integrators, |beta - 1/6| h^2 |a(t+h) - a(t)| [rad], the
-    largest over the steps of the chunk and the three phalanx rotations; the step size aims at
+    largest over the steps of the chunk and the three rotation coordinates (the phalanx rotations; on the
+    kinematic tree the joint coordinates, ``FingerModel.rotation_indices``); the step size aims at
     ``simulation.step_tolerance``. A chunk is not repeated when its estimate exceeds the tolerance: the
     next one is refined.
     """
@@ -127,6 +128,7 @@ class Stepper:
         symbolic = model.symbolic_passive
         passive = model.params.passive.enabled
         adaptive = self.adaptive
+        angles = tree_flexion if model.tree else flexion
 
         # the pre-step function lives in mbs and must not keep this Stepper (and its solver) alive: a
         # solver that outlives its system crashes the process when both are freed at exit
@@ -148,7 +150,7 @@ class Stepper:
                 # record the state this step starts from (where the previous step ended; the same numbers
                 # as FingerModel.joint_state), then look up t - delay for the coming step
                 q = sd.GetODE2Coordinates(start).tolist()
-                history.record(sd.GetTime(start), flexion((ref[0] + q[i0], ref[1] + q[i1], ref[2] + q[i2])))
+                history.record(sd.GetTime(start), angles((ref[0] + q[i0], ref[1] + q[i1], ref[2] + q[i2])))
                 delayed = history.current_delayed = history.delayed(t)
                 if symbolic is not None:
                     symbolic.set_delayed(delayed)
