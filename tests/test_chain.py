@@ -129,6 +129,29 @@ def test_the_fmus_co_simulation_gives_the_same_outputs_on_both(drive):
         assert abs(runs["tree"][f"tension_{t}"] - runs["bodies"][f"tension_{t}"]) < 0.05, t
 
 
+def test_the_tree_has_5_coordinates_and_2_constraint_equations_where_the_bodies_have_14_and_11():
+    from helpers import assert_documented
+
+    for chain, sizes in (("tree", (5, 2)), ("bodies", (14, 11))):
+        sd = ef.build_model(ef.with_overrides(fmu_default_params(), {"simulation.chain": chain})).mbs.systemData
+        assert (sd.GetODE2Coordinates().size, sd.GetAECoordinates().size) == sizes, chain
+    assert_documented(
+        "MODEL.md", "14 coordinates and 11 constraint equations", "5 coordinates and 2 constraint equations"
+    )
+
+
+def test_the_tree_needs_less_than_0_6_times_the_newton_iterations_of_the_bodies():
+    """What makes it faster: no joint multipliers to find afresh in each step (measured 1.2 against 2.8
+    iterations per step over 300 communication steps of the FMU's numerics)."""
+    iterations = {}
+    for chain in ("tree", "bodies"):
+        cosim = FingerCoSim(ef.with_overrides(fmu_default_params(), {"simulation.chain": chain}), "length")
+        for k in range(300):
+            cosim.do_step(k * 1e-3, 1e-3)
+        iterations[chain] = cosim.stepper.solver.it.newtonStepsCount / cosim.stepper.steps
+    assert iterations["tree"] < 0.6 * iterations["bodies"], iterations
+
+
 def test_set_posture_on_the_tree_puts_the_joints_and_the_ropes_there():
     params = ef.with_overrides(fmu_default_params(), {"joint_limits.enabled": False})
     model = ef.build_model(params)
