@@ -57,6 +57,39 @@ def test_the_tree_gives_the_bodies_trajectories(name):
     _assert_same(tree, bodies, ANGLE_TOLERANCE_DEG, TENSION_TOLERANCE_N)
 
 
+def _tensions(a: ef.Result, b: ef.Result, tension_n: float) -> None:
+    assert a.tendons == b.tendons
+    for t in a.tendons:
+        dev = np.max(np.abs(a[f"tension_{t}"] - b[f"tension_{t}"]))
+        assert dev < tension_n, (t, dev)
+
+
+OTHER_GROUPS = [n for g in ("stimulation", "extensor") for n in scenarios.names(g)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", OTHER_GROUPS)
+def test_the_muscles_and_the_extensor_give_the_bodies_trajectories_on_the_tree(name):
+    """The stimulation runs (muscle drive, joints at their limits) and the flex-extend run (force drive, the
+    extensor's negative moment arms): fixed steps, as above (measured 2.4e-7 deg and 3.6e-6 N on
+    flex-extend, 8.8e-8 deg on fds-stimulation)."""
+    tree = ef.simulate(name, overrides={**FIXED, **TREE})
+    bodies = ef.simulate(name, overrides={**FIXED, **BODIES})
+    _assert_same(tree, bodies, ANGLE_TOLERANCE_DEG, TENSION_TOLERANCE_N)
+    _tensions(tree, bodies, TENSION_TOLERANCE_N)
+
+
+@pytest.mark.parametrize("name", ["flex-extend", "fds-stimulation"])
+def test_the_muscles_and_the_extensor_on_the_fast_numerics(name):
+    """The same on adaptive steps, within their accuracy (measured 4.8e-4 deg and 0.10 N on flex-extend,
+    7.7e-7 deg and 3.3e-4 N on fds-stimulation)."""
+    tree = ef.simulate(name, overrides={"simulation.rope_model": "moment_arm", **TREE})
+    bodies = ef.simulate(name, overrides={"simulation.rope_model": "moment_arm", **BODIES})
+    assert uses_tree(tree.params) and tree.tendons == bodies.tendons
+    _assert_same(tree, bodies, 2e-3, 0.3)
+    _tensions(tree, bodies, 0.3)
+
+
 def test_on_the_fast_numerics_the_tree_stays_within_their_accuracy():
     """Adaptive steps: each formulation has its own step sizes, so the two differ by the integration error
     (measured 4.7e-4 deg, 0.016 N at the tension peak), far inside the 0.01 deg the fast numerics are held to."""
@@ -68,7 +101,7 @@ def test_on_the_fast_numerics_the_tree_stays_within_their_accuracy():
 @pytest.mark.parametrize(
     "overrides, reason",
     [
-        ({"simulation.rope_model": "reeving"}, "moment-arm ropes only (the FDS and FDP rope is a reeving system"),
+        ({"simulation.rope_model": "reeving"}, "moment-arm ropes only (the FDS and FDP ropes are reeving systems"),
         ({"simulation.user_functions": "python"}, "simulation.user_functions = 'symbolic' with the passive torques on"),
     ],
 )
@@ -225,3 +258,16 @@ def test_an_fmu_asked_for_the_tree_with_a_pulley_removed_says_what_to_set():
     core.set("simulation.chain", "tree")
     with pytest.raises(FmuError, match="simulation.chain = 'tree' needs moment-arm ropes only"):
         core.exit_initialization_mode()
+
+
+def test_the_path_geometry_studies_read_the_bodies_whatever_the_chain():
+    """`exufinger moment-arms` and `validate`'s excursions measure the reeving geometry: with the tree asked for
+    they measure the same lengths, not a refusal of the reeving ropes the user never set."""
+    from exufinger.studies.moment_arms import PathLengths
+
+    angles = np.radians([30.0, 45.0, 20.0])
+    tree, bodies = (
+        PathLengths(ef.with_overrides(fmu_default_params(), {"simulation.chain": c})) for c in ("tree", "bodies")
+    )
+    for t in PAPER_TENDONS:
+        assert tree.length(t, angles) == bodies.length(t, angles)

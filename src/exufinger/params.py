@@ -389,7 +389,8 @@ class Simulation:
     """'fixed': steps of ``step``; 'adaptive': steps from ``step`` up to a whole output interval (FMU:
     communication step), sized by a local error estimate (see exufinger.simulation.stepper.Stepper)."""
     step_tolerance: float = _num(0.0, 1e-2, "rad", lo_open=True)
-    """Adaptive steps: local error estimate [rad] of the phalanx rotations that the step size aims at."""
+    """Adaptive steps: local error estimate [rad] of the phalanx rotations (on the kinematic tree: the joint
+    coordinates, see ``chain``) that the step size aims at."""
     newton_tolerance: float = _num(0.0, 1e-2, "1", lo_open=True)
     """Relative tolerance of each step's Newton iteration (Exudyn's ``newton.relativeTolerance``)."""
     rope_model: str = _choice("auto", "reeving", "moment_arm")

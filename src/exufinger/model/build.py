@@ -418,9 +418,12 @@ def _tree_obstacles(params: Params) -> list[str]:
         )
     reeving_ropes = [t for t in params.tendons if t not in moment_arm_tendons(params)]
     if reeving_ropes:
+        which = f"the {reeving_ropes[0]} rope is a reeving system, which needs"
+        if len(reeving_ropes) > 1:
+            which = f"the {' and '.join(reeving_ropes)} ropes are reeving systems, which need"
         out.append(
-            f"moment-arm ropes only (the {' and '.join(reeving_ropes)} rope is a reeving system, which needs the "
-            f"bodies' markers; simulation.rope_model = {params.simulation.rope_model!r})"
+            f"moment-arm ropes only ({which} the bodies' markers; simulation.rope_model = "
+            f"{params.simulation.rope_model!r})"
         )
     return out
 
@@ -889,8 +892,9 @@ def _add_moment_arm_ropes(
     rope_nodes: dict[str, int],
     tendons: tuple[str, ...],
 ) -> tuple[MomentArmRopes, int]:
-    """The ropes of ``tendons`` as one ObjectGenericODE2 over the phalanx rotation copies and their drive
-    coordinates, with the reeving system's force law on the linear path length (see exufinger.model.ropes)."""
+    """The ropes of ``tendons`` as one ObjectGenericODE2 over the phalanx rotation copies (or the kinematic
+    tree's joint coordinates) and their drive coordinates, with the reeving system's force law on the linear
+    path length (see exufinger.model.ropes)."""
     initial_length = {t: _initial_length(params, t, theta0, paths[t]) for t in tendons}
     reference = [chain.reference_phi[s] for s in SEGMENTS[1:]]
     arm_ropes = MomentArmRopes(params, reference, theta0, initial_length, tendons, tree=chain.tree)

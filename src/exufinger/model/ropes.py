@@ -9,7 +9,8 @@ linear function of the joint angles
 exactly: the spans on one segment keep their length, a span that crosses a joint turns about the joint
 centre, and only the arc on the sheave changes. The moment-arm element applies Exudyn's reeving-system force
 law (:func:`rope_force`) to that length, as one ``ObjectGenericODE2`` over the three phalanx rotations
-(copied onto one-coordinate nodes, see :mod:`exufinger.model.symbolic`) and the two drive coordinates.
+(copied onto one-coordinate nodes, see :mod:`exufinger.model.symbolic`; with ``simulation.chain = "tree"``
+the kinematic tree's three joint coordinates) and the drive coordinates.
 It gives the reeving system's trajectories (tests/test_rope_model.py) at a fraction of its cost: the
 reeving system computes its tangents by a Newton iteration at every evaluation and has no analytic Jacobian.
 

@@ -13,7 +13,8 @@ Channels that carry the inputs of eq. (1) exactly:
   and returns the generalized torques of all three joints (a torsional connector only sees its own
   joint). Its symbolic vectors have three entries: the rigid-body nodes themselves would need nine, and
   a named symbolic Vector of eight or more entries aborts the process in exudyn 1.13.6 ("free(): invalid
-  pointer").
+  pointer"). On the kinematic tree (``simulation.chain = "tree"``) the object is over the tree's node,
+  whose three coordinates are the joint angles (negated), and returns minus the joint torques.
 - theta(t - d), the 5 ms history, is a named ``symbolic.Real`` per joint that the solver's pre-step
   function sets once per step (:meth:`SymbolicPassive.set_delayed`), from the same history as the
   Python reference.

@@ -31,13 +31,14 @@ DELTA = 1e-5
 
 class PathLengths:
     """Exudyn path length of each tendon at given joint angles, from one built model. The palmar tendons are
-    reeving systems in it whatever ``simulation.rope_model`` says: the arms are those of the routing's
-    geometry (which the moment-arm ropes take as linear, and which only the reeving system shows leaving its
-    wrap range)."""
+    reeving systems in it whatever ``simulation.rope_model`` says, and so the phalanges rigid bodies whatever
+    ``simulation.chain`` says: the arms are those of the routing's geometry (which the moment-arm ropes take
+    as linear, and which only the reeving system shows leaving its wrap range)."""
 
     def __init__(self, params: Params):
         self.params = params
-        self.model = build_model(with_overrides(params, {"simulation.rope_model": "reeving"}))
+        geometry = {"simulation.rope_model": "reeving", "simulation.chain": "bodies"}
+        self.model = build_model(with_overrides(params, geometry))
 
     def length(self, tendon: str, angles_rad) -> float:
         """Path length [m] of ``tendon`` with joint flexion ``angles_rad`` (MCP, PIP, DIP) [rad]."""
