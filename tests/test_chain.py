@@ -35,11 +35,12 @@ USABLE = [n for n in scenarios.names("reproduction") if _tree_usable(n)]
 
 def _assert_same(a: ef.Result, b: ef.Result, angle_deg: float, tension_n: float) -> None:
     assert a.stop_reason == b.stop_reason and len(a.time) == len(b.time), (a.summary(), b.summary())
+    assert a.tendons == b.tendons
     np.testing.assert_array_equal(a.time, b.time)
     for j in ef.JOINTS:
         dev = np.max(np.abs(a[f"theta_{j}_deg"] - b[f"theta_{j}_deg"]))
         assert dev < angle_deg, (j, dev)
-    for t in PAPER_TENDONS:
+    for t in a.tendons:
         dev = np.max(np.abs(a[f"tension_{t}"] - b[f"tension_{t}"]))
         assert dev < tension_n, (t, dev)
 
@@ -57,13 +58,6 @@ def test_the_tree_gives_the_bodies_trajectories(name):
     _assert_same(tree, bodies, ANGLE_TOLERANCE_DEG, TENSION_TOLERANCE_N)
 
 
-def _tensions(a: ef.Result, b: ef.Result, tension_n: float) -> None:
-    assert a.tendons == b.tendons
-    for t in a.tendons:
-        dev = np.max(np.abs(a[f"tension_{t}"] - b[f"tension_{t}"]))
-        assert dev < tension_n, (t, dev)
-
-
 OTHER_GROUPS = [n for g in ("stimulation", "extensor") for n in scenarios.names(g)]
 
 
@@ -76,7 +70,6 @@ def test_the_muscles_and_the_extensor_give_the_bodies_trajectories_on_the_tree(n
     tree = ef.simulate(name, overrides={**FIXED, **TREE})
     bodies = ef.simulate(name, overrides={**FIXED, **BODIES})
     _assert_same(tree, bodies, ANGLE_TOLERANCE_DEG, TENSION_TOLERANCE_N)
-    _tensions(tree, bodies, TENSION_TOLERANCE_N)
 
 
 @pytest.mark.parametrize("name", ["flex-extend", "fds-stimulation"])
@@ -85,9 +78,8 @@ def test_the_muscles_and_the_extensor_on_the_fast_numerics(name):
     7.7e-7 deg and 3.3e-4 N on fds-stimulation)."""
     tree = ef.simulate(name, overrides={"simulation.rope_model": "moment_arm", **TREE})
     bodies = ef.simulate(name, overrides={"simulation.rope_model": "moment_arm", **BODIES})
-    assert uses_tree(tree.params) and tree.tendons == bodies.tendons
+    assert uses_tree(tree.params)
     _assert_same(tree, bodies, 2e-3, 0.3)
-    _tensions(tree, bodies, 0.3)
 
 
 def test_on_the_fast_numerics_the_tree_stays_within_their_accuracy():

@@ -365,16 +365,14 @@ def _renderer_settings(model, size: tuple[int, int]) -> None:
 
 
 def _posed_model(result: Result, t: float | None):
-    from exufinger.model.build import build_model
+    from exufinger.model.build import REEVING_GEOMETRY, build_model
 
     t_run = result.t_stop if t is None else float(t)
     t0 = float(result.time[0])
     if not (math.isfinite(t_run) and t0 - 1e-12 <= t_run <= result.t_stop + 1e-12):
         raise VisualError(f"time = {t_run!r} s: outside the run (allowed [{t0:g}, {result.t_stop:g}] s)")
-    # a picture only: the reeving ropes, which Exudyn's renderer draws (the moment-arm element has no geometry),
-    # and so the rigid bodies (a reeving rope needs their markers)
-    picture = {"simulation.rope_model": "reeving", "simulation.chain": "bodies"}
-    model = build_model(with_overrides(result.params, picture))
+    # a picture only: the reeving ropes, which Exudyn's renderer draws (the moment-arm element has no geometry)
+    model = build_model(with_overrides(result.params, REEVING_GEOMETRY))
     shortening = {tn: result.at(f"shortening_{tn}", t_run) for tn in result.tendons}
     model.set_posture(_angles_rad(angles_at(result, t_run)), t_run, shortening)
     return model

@@ -72,6 +72,11 @@ from exufinger.params import (
     validate,
 )
 
+REEVING_GEOMETRY: dict[str, str] = {"simulation.rope_model": "reeving", "simulation.chain": "bodies"}
+"""Overrides that make every palmar tendon an Exudyn reeving system, and so the phalanges rigid bodies (a
+reeving rope needs their markers): the model whose rope paths Exudyn's renderer draws and whose path lengths
+the moment-arm and excursion studies measure, whatever the parameters' numerics."""
+
 ROPE_COORDINATE_MASS = 1e-3
 """Mass [kg] of each rope's drive coordinate (held by a constraint in length drive; in force drive it is
 the small inertia the commanded force accelerates)."""
@@ -220,6 +225,13 @@ class FingerModel:
         return self.params.tendons
 
     @property
+    def flexion_of(self) -> Callable[[Sequence[Any]], list]:
+        """Joint flexion angles (MCP, PIP, DIP) from the values of the three rotation coordinates (see
+        :meth:`rotation_indices`; rates from rates): exufinger.model.kinematics.flexion, or on the tree
+        tree_flexion."""
+        return tree_flexion if self.tree else flexion
+
+    @property
     def reference_rotations(self) -> tuple[float, float, float]:
         """Reference values [rad, about +z] of the rotation coordinates of the proximal, middle and distal
         phalanx: their absolute rotations, or with :attr:`tree` their rotations relative to the proximal
@@ -253,9 +265,8 @@ class FingerModel:
         q, v = coordinates if coordinates is not None else self.coordinates()
         i0, i1, i2 = self.rotation_indices()
         r0, r1, r2 = self.reference_rotations
-        if self.tree:
-            return tree_flexion((r0 + q[i0], r1 + q[i1], r2 + q[i2])), tree_flexion((v[i0], v[i1], v[i2]))
-        return flexion((r0 + q[i0], r1 + q[i1], r2 + q[i2])), flexion((v[i0], v[i1], v[i2]))
+        angles = self.flexion_of
+        return angles((r0 + q[i0], r1 + q[i1], r2 + q[i2])), angles((v[i0], v[i1], v[i2]))
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint flexion angles (MCP, PIP, DIP) [rad] and their rates [rad/s] now."""

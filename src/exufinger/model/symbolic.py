@@ -164,11 +164,8 @@ class SymbolicPassive:
             tau = joint_torques(passive, theta, tree_flexion([q_t[i] for i in range(3)]), delayed)
             return [-tau[0], -tau[1], -tau[2]]
 
-        if self.tree:
-            bind(mbs, generic_ode2, "ObjectGenericODE2", "forceUserFunction", tree_torques, 3)
-            return
-
-        bind(mbs, generic_ode2, "ObjectGenericODE2", "forceUserFunction", passive_torques, 3)
+        function = tree_torques if self.tree else passive_torques
+        bind(mbs, generic_ode2, "ObjectGenericODE2", "forceUserFunction", function, 3)
 
 
 class SymbolicDrive:

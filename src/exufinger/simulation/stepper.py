@@ -9,7 +9,6 @@ import weakref
 import exudyn as exu
 
 from exufinger.model.build import FingerModel, SimulationError
-from exufinger.model.kinematics import flexion, tree_flexion
 from exufinger.params import MUSCLE_MODES
 from exufinger.simulation import interrupts
 
@@ -128,7 +127,7 @@ class Stepper:
         symbolic = model.symbolic_passive
         passive = model.params.passive.enabled
         adaptive = self.adaptive
-        angles = tree_flexion if model.tree else flexion
+        angles = model.flexion_of
 
         # the pre-step function lives in mbs and must not keep this Stepper (and its solver) alive: a
         # solver that outlives its system crashes the process when both are freed at exit

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from exufinger.model.build import build_model
+from exufinger.model.build import REEVING_GEOMETRY, build_model
 from exufinger.params import JOINTS, ParameterError, Params, with_overrides
 from exufinger.simulation.files import save_figure
 from exufinger.studies.targets import LITERATURE, bounds
@@ -37,8 +37,7 @@ class PathLengths:
 
     def __init__(self, params: Params):
         self.params = params
-        geometry = {"simulation.rope_model": "reeving", "simulation.chain": "bodies"}
-        self.model = build_model(with_overrides(params, geometry))
+        self.model = build_model(with_overrides(params, REEVING_GEOMETRY))
 
     def length(self, tendon: str, angles_rad) -> float:
         """Path length [m] of ``tendon`` with joint flexion ``angles_rad`` (MCP, PIP, DIP) [rad]."""
