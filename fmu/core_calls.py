@@ -106,11 +106,7 @@ def _guarded_get(name: str, kind: str) -> Any:
     with the fallback value and a logged error instead of an exception, which pythonfmu would make fatal."""
 
     def get(self: Any, vrs: list[int]) -> list[Any]:
-        known = self._names(kind, False)
-        try:
-            names = [known[vr] for vr in vrs]
-        except (KeyError, TypeError):  # an unknown or mistyped value reference: one by one, below
-            names = None
+        names = self._names_of(kind, vrs)
         if names is not None:  # the usual call: every value reference is one of this type's
             return self._get_many(names, kind)
         base = getattr(super(CoreCalls, self), f"get_{name}")
@@ -220,12 +216,31 @@ class CoreCalls:
             }
         return cache[key]
 
-    def _get_many(self, names: list[str], kind: str) -> list[Any]:
+    def _names_of(self, kind: str, vrs: Any) -> tuple[str, ...] | None:
+        """The names of the variables of type ``kind`` with value references ``vrs``, or None if one of them
+        is not one (unknown, another type, not an int). A master reads the same value references at every
+        communication point: their names are looked up once per tuple of them."""
+        cache = self.__dict__.setdefault("_exufinger_names_of", {})
+        try:
+            key = (kind, tuple(vrs))
+            names = cache.get(key)
+        except TypeError:  # (unhashable value references)
+            return None
+        if names is None:
+            known = self._names(kind, False)
+            if not all(type(vr) is int and vr in known for vr in key[1]):
+                return None
+            if len(cache) >= 256:  # (a master that reads ever other sets of variables)
+                cache.clear()
+            names = cache[key] = tuple(known[vr] for vr in key[1])
+        return names
+
+    def _get_many(self, names: tuple[str, ...], kind: str) -> list[Any]:
         """The values of the variables ``names`` (all of type ``kind``), as pythonfmu's getters give them;
         one by one through :meth:`_get` (which logs) if the core cannot answer them together."""
         convert = CONVERT[kind]
         try:
-            return [convert(v) for v in self.core.get_many(names)]
+            return list(map(convert, self.core.get_many(names)))
         except Exception:
             return [convert(self._get(n, FALLBACK_BY_KIND[kind])) for n in names]
 

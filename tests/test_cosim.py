@@ -273,3 +273,33 @@ def test_fmu_core_maps_parameters_and_freezes_fixed_ones():
     core.set_state(state)
     core.do_step(0.0, DT)
     assert core.get("theta_PIP") == after
+
+
+def test_get_many_gives_what_get_gives_for_every_mix_of_variables():
+    # get_many reads a set of outputs through one cached itemgetter; any other set name by name
+    core = FmuCore()
+    outputs = [n for n in OUTPUTS if n in core.variables]
+    mixes = {
+        "outputs": tuple(outputs),
+        "outputs as a list": list(outputs),
+        "one output": ("theta_PIP",),
+        "repeated outputs": ("theta_MCP", "theta_MCP", "tension_FDS"),
+        "outputs and a parameter": ("theta_PIP", "initial.PIP_deg", "tension_FDP"),
+        "outputs and an input": ("shortening_FDS", "theta_DIP"),
+        "none": (),
+    }
+    core.set("shortening_FDS", 2e-4)
+    core.exit_initialization_mode()
+    for k in range(3):
+        for why, names in mixes.items():
+            got = core.get_many(names)
+            assert got == [core.get(n) for n in names], (why, k)
+            assert [type(v) for v in got] == [type(core.get(n)) for n in names], (why, k)
+        core.do_step(k * DT, DT)
+    with pytest.raises(KeyError):
+        core.get_many(("theta_PIP", "no_such_variable"))
+    # in the error state without a model the outputs read as nan, through the cached getter too
+    broken = FmuCore()
+    broken.error = "a reason"
+    assert all(math.isnan(v) for v in broken.get_many(("theta_MCP", "tension_FDS")))
+    assert broken.get_many(("initial.PIP_deg", "theta_PIP"))[0] == broken.values["initial.PIP_deg"]

@@ -442,6 +442,15 @@ def test_one_call_for_many_variables_answers_as_one_call_each(fmus, fmi):
     mixed = s.fmu.getFloat64(vrs) if s.v3 else s.fmu.getReal(vrs)
     assert mixed[0] == s.value("theta_PIP") and math.isnan(mixed[1]) and mixed[2] == s.value("tension_FDP")
     assert any("no variable has value reference 99999" in m for _, m in s.messages())
+    # the same value references again (their names are looked up once): the refusal is logged again, and
+    # the outputs read after a step are that step's
+    refused = sum("99999" in m for _, m in s.messages())
+    mixed = s.fmu.getFloat64(vrs) if s.v3 else s.fmu.getReal(vrs)
+    assert math.isnan(mixed[1]) and sum("99999" in m for _, m in s.messages()) == refused + 1
+    outputs = [n for n in names if s.vars[n].causality == "output"]
+    for _ in range(2):
+        s.advance(1)
+        np.testing.assert_array_equal(s.get(outputs), [s.value(n) for n in outputs])
     s.close()
 
 

@@ -119,6 +119,31 @@ def test_jacobian_reuse_saves_jacobians_and_keeps_the_results():
     assert runs[True][1] < 0.6 * runs[False][1]  # ... against 305 with reuse
 
 
+def test_a_kept_jacobian_may_need_as_many_iterations_as_a_new_one(monkeypatch):
+    """Adaptive steps keep the Newton Jacobian across chunks while a chunk needs no more than one iteration per
+    step above the last chunk that began with a new one: in the held stimulation of fdp-stimulation a new
+    Jacobian converges no faster, and renewing it at every chunk (the absolute rule alone) costs a Jacobian
+    per 1 ms for the same trajectory."""
+    from exufinger.simulation import stepper as stepper_module
+
+    runs = {}
+    for rule, stale in (("absolute", -math.inf), ("relative", stepper_module.JACOBIAN_STALE_ITERATIONS)):
+        monkeypatch.setattr(stepper_module, "JACOBIAN_STALE_ITERATIONS", stale)
+        model = ef.build_model(ef.scenario_params("fdp-stimulation"))
+        stepper = ef.Stepper(model)
+        angles = []
+        for k in range(1, 2501):  # to 2.5 s, into the held stimulation
+            stepper.advance(k * 1e-3)
+            angles.append(model.joint_state()[0])
+        it = stepper.solver.it
+        runs[rule] = (np.degrees(angles), it.newtonJacobiCount, it.newtonStepsCount)
+        stepper.finalize()
+    # measured 3260 against 13 Jacobians, 9731 against 7093 Newton iterations, 3.7e-8 deg apart
+    assert runs["absolute"][1] > 2000 and runs["relative"][1] < 100
+    assert runs["relative"][2] < 1.1 * runs["absolute"][2]
+    assert np.abs(runs["relative"][0] - runs["absolute"][0]).max() < 1e-5
+
+
 def test_fmu_numerics_cost_per_communication_step_and_accuracy(reference_cache):
     """The FMU's defaults over the Fig. 6 run at 1 ms communication steps: integration steps and Newton
     Jacobians per communication step (deterministic counts, the solver's main costs), and the end posture

@@ -4,7 +4,8 @@ the state machine of the FMI calls (initialization, steps, error state, saved st
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+import operator
+from typing import Any, Callable, Mapping, Sequence
 
 from exufinger.cosim.engine import FingerCoSim
 from exufinger.cosim.variables import (
@@ -22,6 +23,13 @@ from exufinger.simulation.runner import MAX_TENSION_N
 
 MAX_STIMULATION_MA = DRIVE_TABLE_RANGE["stimulation"][1]
 """Largest stimulation input [mA] accepted (the range of the stimulation drive's tables)."""
+
+
+def _output_picker(variables: Mapping[str, Any], names: tuple[str, ...]) -> Callable[[Mapping[str, Any]], tuple] | None:
+    """``operator.itemgetter(*names)`` (a tuple of their values) if ``names`` are two or more outputs, else None."""
+    if len(names) > 1 and all(n in variables and variables[n].causality == "output" for n in names):
+        return operator.itemgetter(*names)
+    return None
 
 
 class FmuError(RuntimeError):
@@ -68,6 +76,8 @@ class FmuCore:
         self.refused_inputs: dict[str, str] = {}
         """Input name -> message, for inputs whose last value was refused (not finite)."""
         self._cosim: FingerCoSim | None = None
+        self._output_pickers: dict[tuple[str, ...], Callable[[Mapping[str, Any]], tuple] | None] = {}
+        """:meth:`get_many`'s :func:`_output_picker` per tuple of names."""
 
     def absent_key(self, key: str) -> bool:
         """True for a parameter of a tendon the parameters lack (``tendon.EDC.speed`` of the paper preset)."""
@@ -115,8 +125,17 @@ class FmuCore:
             return math.nan if var.type == "Real" else False
         return self.cosim.outputs[name]
 
-    def get_many(self, names: list[str]) -> list[Any]:
+    def get_many(self, names: Sequence[str]) -> list[Any]:
         """:meth:`get` of each of ``names``, with the outputs computed once."""
+        key, pickers = tuple(names), self._output_pickers
+        if key not in pickers:
+            if len(pickers) >= 256:  # (a master that reads ever other sets of variables)
+                pickers.clear()
+            pickers[key] = _output_picker(self.variables, key)
+        pick = pickers[key]
+        if pick is not None and (self._cosim is not None or self.error is None):
+            # a master's usual call: the same outputs at every communication point
+            return list(pick(self.cosim.outputs))
         outputs = None
         out = []
         for name in names:

@@ -177,24 +177,29 @@ class SymbolicDrive:
         self.v = {t: esym.Real(f"v_{t}", 0.0) for t in tendons}
         self.force = {t: esym.Real(f"force_{t}", 0.0) for t in tendons}
         self.t0 = esym.Real("t0", 0.0)
+        self._reals = (self.t0, *self.s0.values(), *self.v.values(), *self.force.values())
+        """The symbolic values in the order :meth:`sync` reads the drive's."""
         self._synced: tuple | None = None
         """The drive's numbers at the last :meth:`sync`."""
 
     def sync(self, drive) -> None:
         """Copy ``drive`` (s0 [m], v [m/s], t0 [s], force [N] per tendon) into the recorded functions."""
+        tendons = self.s0
         values = (
             drive.t0,
-            *(drive.s0[t] for t in self.s0),
-            *(drive.v[t] for t in self.s0),
-            *(drive.force[t] for t in self.s0),
+            *(drive.s0[t] for t in tendons),
+            *(drive.v[t] for t in tendons),
+            *(drive.force[t] for t in tendons),
         )
-        if values == self._synced:  # (once per chunk: most chunks of a run leave the drive as it was)
+        synced = self._synced
+        if values == synced:  # (once per chunk: most chunks of a run leave the drive as it was)
             return
-        self.t0.SetValue(float(drive.t0))
-        for t in self.s0:
-            self.s0[t].SetValue(float(drive.s0[t]))
-            self.v[t].SetValue(float(drive.v[t]))
-            self.force[t].SetValue(float(drive.force[t]))
+        if synced is None:
+            synced = (None,) * len(values)
+        # only what changed (a length drive moves t0, s0 and v every chunk, never the forces)
+        for real, value, last in zip(self._reals, values, synced):
+            if value != last:
+                real.SetValue(float(value))
         self._synced = values
 
     def bind_length(self, mbs: exu.MainSystem, constraint: int, tendon: str) -> None:

@@ -23,10 +23,14 @@ on it (tests/test_fmu_muscle.py: steps of 5, 10 and 20 ms give the 1 ms result w
 
 JACOBIAN_REUSE_ITERATIONS = 4.0
 """The Newton Jacobian is kept from one :meth:`Stepper.advance` to the next while the previous one needed
-at most this many Newton iterations per step on average and the step size stays the same (Exudyn's
-modified Newton still updates it within a step whenever convergence is poor). A Jacobian costs about ten
-Newton iterations of this model. It pays with adaptive steps (about one step per chunk); chunks of ten
-fixed 0.1 ms steps average more iterations than this, so there it rarely applies."""
+at most this many Newton iterations per step on average, or at most :data:`JACOBIAN_STALE_ITERATIONS` more
+than the last chunk that started with a new Jacobian (a run whose steps need as many iterations with a new
+Jacobian gains nothing from one), and the step size stays the same (Exudyn's modified Newton still
+updates it within a step whenever convergence is poor). A Jacobian costs about ten Newton iterations of
+this model. It pays with adaptive steps (about one step per chunk); chunks of ten fixed 0.1 ms steps
+average more iterations than this, so there it rarely applies."""
+JACOBIAN_STALE_ITERATIONS = 1.0
+"""Newton iterations per step a kept Jacobian may cost above a new one (see :data:`JACOBIAN_REUSE_ITERATIONS`)."""
 
 STEP_SAFETY = 0.9
 """Adaptive steps: factor on the step size the error estimate proposes."""
@@ -91,6 +95,8 @@ class Stepper:
         """Adaptive steps: local error estimate [rad] of the last chunk."""
         self.keep_jacobian = False
         """True when the next chunk reuses the Newton Jacobian of the last one."""
+        self._fresh_iterations = 0.0
+        """Newton iterations per step of the last chunk that started with a new Jacobian."""
         self.steps = 0
         """Steps taken so far."""
         self._first_step = False
@@ -208,9 +214,9 @@ class Stepper:
         n = max(1, math.ceil(span / self.h - 1e-6))
         h = span / n
         it = self._it
-        it.startTime = self.t
+        # (the solver's adaptive time stepping reads neither it.startTime nor it.numberOfSteps: it goes from
+        # it.currentTime to it.endTime in steps of it.currentStepSize)
         it.endTime = t_target
-        it.numberOfSteps = n
         # the solver changes its step size when it must reduce a step: then set all three again (or a
         # restored state would not continue bit for bit)
         if h != self._h_set or it.currentStepSize != h:
@@ -226,6 +232,7 @@ class Stepper:
             if model.symbolic_muscles is not None:
                 model.symbolic_muscles.sync(model.drive)
         iterations = it.newtonStepsCount
+        kept = self.keep_jacobian
         self._first_step = True
         self._da_max = 0.0
         # an interrupt waits for the solver: raised in a Python user function, Exudyn would call it a failure
@@ -245,7 +252,13 @@ class Stepper:
         self.t = t_target
         self.steps += n
         self._h_last = h
-        self.keep_jacobian = self.reuse_jacobian and it.newtonStepsCount - iterations <= JACOBIAN_REUSE_ITERATIONS * n
+        per_step = (it.newtonStepsCount - iterations) / n
+        if not kept:
+            self._fresh_iterations = per_step
+        bound = JACOBIAN_REUSE_ITERATIONS
+        if self.adaptive:
+            bound = max(bound, self._fresh_iterations + JACOBIAN_STALE_ITERATIONS)
+        self.keep_jacobian = self.reuse_jacobian and per_step <= bound
         if self.adaptive:
             a = self._sd.GetODE2Coordinates_tt().tolist()
             r = self._rotation
