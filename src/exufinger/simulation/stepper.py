@@ -23,12 +23,13 @@ on it (tests/test_fmu_muscle.py: steps of 5, 10 and 20 ms give the 1 ms result w
 
 JACOBIAN_REUSE_ITERATIONS = 4.0
 """The Newton Jacobian is kept from one :meth:`Stepper.advance` to the next while the previous one needed
-at most this many Newton iterations per step on average, or at most :data:`JACOBIAN_STALE_ITERATIONS` more
-than the last chunk that started with a new Jacobian (a run whose steps need as many iterations with a new
-Jacobian gains nothing from one), and the step size stays the same (Exudyn's modified Newton still
-updates it within a step whenever convergence is poor). A Jacobian costs about ten Newton iterations of
-this model. It pays with adaptive steps (about one step per chunk); chunks of ten fixed 0.1 ms steps
-average more iterations than this, so there it rarely applies."""
+at most this many Newton iterations per step on average (with adaptive steps also while it needed at most
+:data:`JACOBIAN_STALE_ITERATIONS` more than the last chunk that started with a new Jacobian: a run whose
+steps need as many iterations with a new Jacobian gains nothing from one) and the step size stays the
+same (Exudyn's modified Newton still updates it within a step whenever convergence is poor). A Jacobian
+costs about ten Newton iterations with the reeving ropes, five with the moment-arm ropes. It pays with
+adaptive steps (about one step per chunk); chunks of ten fixed 0.1 ms steps average more iterations than
+this, so there it rarely applies."""
 JACOBIAN_STALE_ITERATIONS = 1.0
 """Newton iterations per step a kept Jacobian may cost above a new one (see :data:`JACOBIAN_REUSE_ITERATIONS`)."""
 
