@@ -92,19 +92,23 @@ def reproduce_wall(repeat: int) -> dict[str, Any]:
 
 def sweep_throughput(points: int, repeat: int) -> dict[str, Any]:
     """Simulations per second of one sweep of ``points`` Fig. 6 runs (FDS speed from 3.3 to 3.5 cm/s) on
-    1 worker (in process), 2 workers (multiprocessing pool) and, if mpiexec exists, 2 MPI workers."""
+    1 worker (in process), 2 workers (multiprocessing pool) and, if mpiexec exists, 2 MPI workers; the fastest
+    of ``repeat`` sweeps each, the 1- and 2-worker sweeps taking turns."""
     from exufinger.studies.sweep import grid_design, linspace_values, sweep
 
     design = grid_design({"tendon.FDS.speed": linspace_values(0.033, 0.035, points)})
     out: dict[str, Any] = {"scenario": "fig6-passive", "points": points, "repeat": repeat}
-    for workers in (1, 2):
-        runs = [sweep(design, "fig6-passive", workers=workers) for _ in range(repeat)]
-        best = min(runs, key=lambda r: r.wall_time)
+    runs: dict[int, list[Any]] = {1: [], 2: []}
+    for _ in range(repeat):  # interleaved, so that a slow phase of the machine hits both alike
+        for workers, timed in runs.items():
+            timed.append(sweep(design, "fig6-passive", workers=workers))
+    for workers, timed in runs.items():
+        best = min(timed, key=lambda r: r.wall_time)
         out[f"workers_{workers}"] = {
             "backend": best.backend,
             "wall_s": best.wall_time,
             "simulations_per_s": best.throughput,
-            "wall_s_all": [round(r.wall_time, 3) for r in runs],
+            "wall_s_all": [round(r.wall_time, 3) for r in timed],
             "failed": len(best.failed()),
         }
     out["speedup_2_workers"] = out["workers_2"]["simulations_per_s"] / out["workers_1"]["simulations_per_s"]
