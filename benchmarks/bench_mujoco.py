@@ -137,7 +137,7 @@ def compare(scenario: str = "fig6-passive", timestep: float = 1e-4, repeat: int 
     """MuJoCo at ``timestep`` against exufinger's reference run of ``scenario`` (largest joint-angle deviation
     [deg] on the common samples, stop times) and the cost per simulated second of each: MuJoCo's stepping loop,
     and exufinger's whole ``simulate`` on the packaged defaults (the fast numerics) and on the reference
-    numerics. Fastest of ``repeat``."""
+    numerics. Fastest of ``repeat``; MuJoCo and the defaults take turns in each repeat."""
     import exufinger as ef
     from exufinger.model.routing import resolved_export
     from exufinger.params import NUMERICS
@@ -145,7 +145,14 @@ def compare(scenario: str = "fig6-passive", timestep: float = 1e-4, repeat: int 
     params = ef.scenario_params(scenario)
     export = resolved_export(params)
     reference = ef.simulate(scenario, numerics="reference")
-    peers = [run(export, timestep) for _ in range(repeat)]
+    peers, fast_walls = [], []
+    fast_run: ef.Result | None = None
+    for _ in range(repeat):  # MuJoCo and exufinger's defaults take turns, so that a slow phase hits both alike
+        peers.append(run(export, timestep))
+        t0 = time.perf_counter()
+        fast_run = ef.simulate(scenario)
+        fast_walls.append(time.perf_counter() - t0)
+    assert fast_run is not None
     peer = min(peers, key=lambda r: r["wall_s"])
     n = min(len(peer["time"]), len(reference.time))
     ref_deg = np.column_stack([reference[f"theta_{j}_deg"][:n] for j in JOINTS])
@@ -162,7 +169,7 @@ def compare(scenario: str = "fig6-passive", timestep: float = 1e-4, repeat: int 
         assert last is not None
         return min(walls) / last.t_stop, walls[0] / last.t_stop, last
 
-    fast_cost, fast_first, fast_run = cost({})
+    fast_cost, fast_first = min(fast_walls) / fast_run.t_stop, fast_walls[0] / fast_run.t_stop
     reference_cost, _, _ = cost(NUMERICS["reference"])
     m = min(len(fast_run.time), len(reference.time))
     fast_dev = float(

@@ -8,7 +8,8 @@ the routing allows them, adaptive steps):
 - ``sweep_size``: sweeps of 2, 4, 8 and 16 Fig. 6 points (FDS speed 3.3 to 3.5 cm/s) on 1 worker (in process)
   and 2 workers (a multiprocessing pool): wall time and simulations per second; and the share of a whole
   16-point serial sweep (checking the points, running them, writing sweep.csv, .json and .png, as
-  ``exufinger sweep --out DIR`` does) spent outside the simulations, against 16 single runs.
+  ``exufinger sweep --out DIR`` does) spent outside the simulations, against 16 single runs: the median over
+  ``repeat`` rounds, each timing the single run (fastest of 3) and the whole sweep back to back.
 
 Every figure is the fastest of ``repeat``.
 """
@@ -50,7 +51,11 @@ def scaling(repeat: int = 3, quick: bool = False) -> dict[str, Any]:
         rows.append({"simulated_s": t_end, "wall_s": wall, "wall_per_simulated_s": wall / t_end})
     out["simulated_time"] = {"scenario": "flex-extend", "rows": rows}
     base = ef.with_overrides(ef.default_params(), FAST)
-    single = _fastest(repeat, lambda: ef.simulate("fig6-passive", params=base))
+
+    def single_run() -> None:
+        ef.simulate("fig6-passive", params=base)
+
+    single = _fastest(repeat, single_run)
     sizes = (2, 4) if quick else (2, 4, 8, 16)
     sweeps = []
     for n in sizes:
@@ -68,13 +73,17 @@ def scaling(repeat: int = 3, quick: bool = False) -> dict[str, Any]:
         with tempfile.TemporaryDirectory(prefix="exufinger-bench-scaling-") as tmp:
             sweep(design, "fig6-passive", params=base, workers=1).write(Path(tmp) / "s")
 
-    whole = _fastest(repeat, whole_sweep)
+    # the single runs and the whole sweep back to back in each round, so that both see the same machine speed
+    # (timed apart, a slow phase during one of them moves the share by more than the share itself)
+    rounds = [(_fastest(3, single_run), _fastest(1, whole_sweep)) for _ in range(repeat)]
+    shares = sorted(1.0 - largest * one / whole for one, whole in rounds)
     out["sweep_size"] = {
         "scenario": "fig6-passive",
         "single_run_s": single,
         "rows": sweeps,
         "outside_points": largest,
-        "whole_serial_sweep_s": whole,
-        "outside_share_serial": max(0.0, 1.0 - largest * single / whole),
+        "whole_serial_sweep_s": min(whole for _, whole in rounds),
+        "outside_share_rounds": [round(v, 4) for v in shares],
+        "outside_share_serial": max(0.0, shares[len(shares) // 2]),
     }
     return out
