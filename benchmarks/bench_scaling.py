@@ -8,8 +8,8 @@ the routing allows them, adaptive steps):
 - ``sweep_size``: sweeps of 2, 4, 8 and 16 Fig. 6 points (FDS speed 3.3 to 3.5 cm/s) on 1 worker (in process)
   and 2 workers (a multiprocessing pool): wall time and simulations per second; and the share of a whole
   16-point serial sweep (checking the points, running them, writing sweep.csv, .json and .png, as
-  ``exufinger sweep --out DIR`` does) spent outside the simulations, against 16 single runs: the median over
-  ``repeat`` rounds, each timing the single run (fastest of 3) and the whole sweep back to back.
+  ``exufinger sweep --out DIR`` does) spent outside the simulations (outside ``runner.run_params``, timed
+  within the sweep), the median over ``repeat`` sweeps.
 
 Every figure is the fastest of ``repeat``.
 """
@@ -39,7 +39,10 @@ def _fastest(repeat: int, run: Any) -> float:
 def scaling(repeat: int = 3, quick: bool = False) -> dict[str, Any]:
     """The ``scaling`` section of run.py (see the module docstring)."""
     import exufinger as ef
+    from exufinger.simulation import runner
     from exufinger.studies.sweep import grid_design, linspace_values, sweep
+
+    run_params = runner.run_params
 
     out: dict[str, Any] = {"numerics": FAST, "repeat": repeat}
     rows = []
@@ -68,22 +71,38 @@ def scaling(repeat: int = 3, quick: bool = False) -> dict[str, Any]:
             )
     largest = max(sizes)
     design = grid_design({"tendon.FDS.speed": linspace_values(0.033, 0.035, largest)})
+    inside = [0.0]
 
     def whole_sweep() -> None:  # as `exufinger sweep --out DIR` does it: check the points, run, write the files
         with tempfile.TemporaryDirectory(prefix="exufinger-bench-scaling-") as tmp:
             sweep(design, "fig6-passive", params=base, workers=1).write(Path(tmp) / "s")
 
-    # the single runs and the whole sweep back to back in each round, so that both see the same machine speed
-    # (timed apart, a slow phase during one of them moves the share by more than the share itself)
-    rounds = [(_fastest(3, single_run), _fastest(1, whole_sweep)) for _ in range(repeat)]
-    shares = sorted(1.0 - largest * one / whole for one, whole in rounds)
+    def timed_run_params(*args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return run_params(*args, **kwargs)
+        finally:
+            inside[0] += time.perf_counter() - t0
+
+    # the time inside the simulations is measured within the sweep itself (the serial sweep runs each point
+    # through runner.run_params in this process), so that both see the same machine speed: single runs timed
+    # apart from the sweep moved the share by more than the share itself on a machine whose speed swings
+    wholes, shares = [], []
+    runner.run_params = timed_run_params
+    try:
+        for _ in range(repeat):
+            inside[0] = 0.0
+            wholes.append(_fastest(1, whole_sweep))
+            shares.append(1.0 - inside[0] / wholes[-1])
+    finally:
+        runner.run_params = run_params
     out["sweep_size"] = {
         "scenario": "fig6-passive",
         "single_run_s": single,
         "rows": sweeps,
         "outside_points": largest,
-        "whole_serial_sweep_s": min(whole for _, whole in rounds),
+        "whole_serial_sweep_s": min(wholes),
         "outside_share_rounds": [round(v, 4) for v in shares],
-        "outside_share_serial": max(0.0, shares[len(shares) // 2]),
+        "outside_share_serial": sorted(shares)[len(shares) // 2],
     }
     return out

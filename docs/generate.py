@@ -544,9 +544,9 @@ def scaling_table() -> str:
         "",
         f"One run alone takes {sw['single_run_s']:.3f} s; a whole serial sweep of {sw['outside_points']} points "
         f"(checking the points, running them, writing its files) takes {sw['whole_serial_sweep_s']:.2f} s, "
-        f"{100 * sw['outside_share_serial']:.0f} % of it outside the simulations (the median over the repeats, "
-        f"each timing one run and the whole sweep back to back; target {t.get('target', '< 0.1')}: {met}). MPI "
-        f"workers: the sweep rows of the table above.",
+        f"{100 * sw['outside_share_serial']:.0f} % of it outside the simulations (outside `run_params`, timed within "
+        f"the sweep; the median of the repeats; target {t.get('target', '< 0.1')}: {met}). MPI workers: the sweep "
+        f"rows of the table above.",
     ]
     return "\n".join(lines) + "\n"
 
