@@ -54,11 +54,7 @@ def scaling(repeat: int = 3, quick: bool = False) -> dict[str, Any]:
         rows.append({"simulated_s": t_end, "wall_s": wall, "wall_per_simulated_s": wall / t_end})
     out["simulated_time"] = {"scenario": "flex-extend", "rows": rows}
     base = ef.with_overrides(ef.default_params(), FAST)
-
-    def single_run() -> None:
-        ef.simulate("fig6-passive", params=base)
-
-    single = _fastest(repeat, single_run)
+    single = _fastest(repeat, lambda: ef.simulate("fig6-passive", params=base))
     sizes = (2, 4) if quick else (2, 4, 8, 16)
     sweeps = []
     for n in sizes:

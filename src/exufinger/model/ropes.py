@@ -100,6 +100,8 @@ class MomentArmRopes:
         angles (MCP, PIP, DIP) [rad]; ``initial_length``: each tendon's path length at ``theta0`` [m];
         ``tendons``: the ropes it carries (default :func:`moment_arm_tendons`)."""
         self.tree = tree
+        self._flexion = tree_flexion if tree else flexion
+        """Joint flexion angles (or rates) from the rotation coordinates (or rates)."""
         self.tendons = tuple(tendons) if tendons is not None else moment_arm_tendons(params)
         self.rope = params.rope
         self.reference_phi = tuple(float(p) for p in reference_phi)
@@ -138,10 +140,9 @@ class MomentArmRopes:
         the drive coordinate [m] of each of :attr:`tendons`): -F dL/dq on the rotations [N m], -F on the drive
         coordinates [N]."""
         ref = self.reference_phi
-        rotation = [ref[0] + q[0], ref[1] + q[1], ref[2] + q[2]]
-        tree = self.tree
-        theta = tree_flexion(rotation) if tree else flexion(rotation)
-        omega = tree_flexion(q_t) if tree else flexion(q_t)
+        tree, flex = self.tree, self._flexion
+        theta = flex([ref[0] + q[0], ref[1] + q[1], ref[2] + q[2]])
+        omega = flex(q_t)
         out: list = [0.0] * (3 + len(self.tendons))
         for k, tendon in enumerate(self.tendons):
             f = self.tension(tendon, theta, omega, q[3 + k], q_t[3 + k])

@@ -27,8 +27,8 @@ class UnknownScenario(KeyError):
 
     def __str__(self) -> str:
         if not isinstance(self.name, str):  # e.g. a Params given where the name goes: not its whole repr
-            hint = "; give parameters as params=..." if type(self.name).__name__ == "Params" else ""
             kind = type(self.name).__name__
+            hint = "; give parameters as params=..." if kind == "Params" else ""
             return f"scenario: expected a scenario name, got a {kind}{hint}; known: {', '.join(names())}"
         return f"unknown scenario {self.name!r}; known: {', '.join(names())}"
 
