@@ -203,9 +203,23 @@ def finish(proc):
     try:
         out, err = proc.communicate(timeout=TIMEOUT)
     except subprocess.TimeoutExpired:
+        code, left = proc.poll(), group_members(proc.pid)  # the command itself, or a child holding its pipes
         os.killpg(proc.pid, signal.SIGKILL)
-        pytest.fail("the command did not end after the signal")
+        pytest.fail(f"the command did not end after the signal (exit status {code}; its group still has {left})")
     return proc.returncode, out, err
+
+
+def group_members(pgid: int) -> list[int]:
+    """Living processes of process group ``pgid`` (Linux /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            out.append(int(stat.parent.name))
+    return out
 
 
 def children(pid: int) -> list[int]:
@@ -430,6 +444,52 @@ def test_sigterm_to_a_parallel_sweep_ends_it_and_its_workers_quietly(tmp_path, g
     assert not any(alive(w) for w in workers), "orphaned workers"
     assert not (tmp_path / "s").exists() or leftovers(tmp_path / "s") == []
     assert leftovers(tmp_path) == []
+
+
+FORKS = """
+import os, signal, sys, time
+from exufinger.simulation import interrupts
+interrupts.install()
+
+def fork_sleeper(seconds=30):
+    pid = os.fork()
+    if pid == 0:
+        time.sleep(seconds)
+        os._exit(0)
+    return pid
+
+print(fork_sleeper(), flush=True)  # dies with this process, which never waits for it
+try:
+    os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(5)
+except interrupts.Terminated:
+    pass
+after = fork_sleeper(2)  # forked after the interrupt: ends at once
+print(os.waitpid(after, 0)[1] >> 8, flush=True)
+interrupts.uninstall()
+quiet = os.fork()  # the handlers are removed: an ordinary fork
+if quiet == 0:
+    os._exit(7)
+print(os.waitpid(quiet, 0)[1] >> 8, flush=True)
+os._exit(0)
+"""
+
+
+def test_a_process_forked_by_the_command_dies_with_it_or_at_once_after_an_interrupt(tmp_path):
+    """A pool replaces the workers a signal to the group killed; a fork from one of several threads can hang in
+    an inherited lock before the worker's initializer runs. So every fork of the command (while its handlers
+    are installed) is asked to die with it, before any other code runs, and one made after an interrupt ends
+    at once."""
+    proc = subprocess.run(
+        [sys.executable, "-c", FORKS], cwd=tmp_path, capture_output=True, text=True, timeout=30, start_new_session=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    sleeper, after, quiet = (int(x) for x in proc.stdout.split())
+    assert (after, quiet) == (1, 7)
+    deadline = time.time() + 10
+    while time.time() < deadline and alive(sleeper):
+        time.sleep(0.05)
+    assert not alive(sleeper), "a child of the command outlived it"
 
 
 @pytest.fixture(scope="module")

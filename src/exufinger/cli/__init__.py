@@ -50,6 +50,7 @@ def main(argv: list[str] | None = None) -> int:
             return report_interrupt(exc)
         return run(argv)
     finally:
+        interrupts.uninstall()
         for s, handler in previous.items():
             signal.signal(s, handler)
 

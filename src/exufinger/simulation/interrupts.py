@@ -23,7 +23,7 @@ import os
 import signal
 import sys
 from types import FrameType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     import threading
@@ -155,10 +155,51 @@ def _in_finalizer(frame: FrameType | None, depth: int = 8) -> bool:
 def install() -> None:
     """Handle SIGINT and the :data:`TERMINATING` signals as described in the module docstring, in this process
     and its forks."""
-    global _main_pid
+    global _main_pid, _fork_hooks, _installed
     _main_pid = os.getpid()
     for signum in (signal.SIGINT, *TERMINATING):
         signal.signal(signum, _handler)
+    _installed = True
+    if not _fork_hooks and hasattr(os, "register_at_fork"):
+        os.register_at_fork(before=_before_fork, after_in_child=_after_fork_in_child)
+        _fork_hooks = True
+
+
+def uninstall() -> None:
+    """End what :func:`install` does to later forks (the caller restores the signal handlers it replaced)."""
+    global _installed
+    _installed = False
+
+
+_installed = False
+_fork_hooks = False
+_prctl: Any = None
+"""libc's prctl, looked up in the parent before a fork (the child must not load anything: a fork from one
+of several threads can inherit a lock another thread held)."""
+
+
+def _before_fork() -> None:
+    global _prctl
+    if _installed and _prctl is None and sys.platform.startswith("linux") and os.getpid() == _main_pid:
+        import ctypes
+
+        with contextlib.suppress(AttributeError, OSError):
+            _prctl = ctypes.CDLL(None, use_errno=True).prctl
+
+
+def _after_fork_in_child() -> None:
+    """In every process forked from the command (while :func:`install`'s handlers are in place), before any
+    other code: die with the parent, and end at once if the command was already interrupted. A pool
+    replaces the workers a signal to the process group killed; such a fork can hang in an inherited lock
+    before :func:`worker_init` runs, and would outlive the command holding its caller's pipes."""
+    if not _installed or os.getppid() != _main_pid:
+        return
+    if _first is not None or _pending is not None:
+        os._exit(1)
+    if _prctl is not None:
+        _prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != _main_pid:  # the command died before the request
+        os._exit(1)
 
 
 class _Deferral:
