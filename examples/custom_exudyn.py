@@ -1,8 +1,9 @@
 """Extend the finger in your own Exudyn script: a soft pad under the fingertip that the finger presses.
 
 The model is built by exufinger, then plain Exudyn items are added to its ``mbs``: a marker at the
-fingertip, a ground marker, and a Cartesian spring-damper that acts only vertically (a soft support
-10 mm below the relaxed fingertip). The run uses exufinger's own stepping and recording.
+fingertip (``FingerModel.marker``, which attaches to a phalanx on either chain), a ground marker, and a
+Cartesian spring-damper that acts only vertically (a soft support 10 mm below the relaxed fingertip). The
+run uses exufinger's own stepping and recording.
 """
 
 from __future__ import annotations
@@ -21,12 +22,9 @@ def run(stiffness: float = 200.0, show: bool = False) -> ef.Result:
     def add_pad(model: ef.FingerModel) -> None:
         mbs = model.mbs
         tip0 = fingertip(params, np.radians(params.initial.angles_deg()))
-        distal = params.segment.distal
         ground = mbs.AddObject(ObjectGround(referencePosition=[tip0[0], tip0[1] - 0.01, 0.0]))
         m_ground = mbs.AddMarker(MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
-        m_tip = mbs.AddMarker(
-            MarkerBodyPosition(bodyNumber=model.bodies["distal"], localPosition=[distal.length - distal.com, 0.0, 0.0])
-        )
+        m_tip = model.marker("distal", (params.segment.distal.length, 0.0))  # the tip, on either chain
         mbs.AddObject(
             CartesianSpringDamper(
                 markerNumbers=[m_ground, m_tip],

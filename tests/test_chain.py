@@ -263,3 +263,75 @@ def test_the_path_geometry_studies_read_the_bodies_whatever_the_chain():
     )
     for t in PAPER_TENDONS:
         assert tree.length(t, angles) == bodies.length(t, angles)
+
+
+@pytest.mark.parametrize("segment", SEGMENTS)
+def test_a_marker_sits_at_its_segment_point_on_either_chain(segment):
+    """FingerModel.marker: the same world point on the bodies and on the tree, where the segment frames
+    of exufinger.model.kinematics put it, at a posture away from the initial one."""
+    from exudyn import ConfigurationType, OutputVariableType
+
+    from exufinger.model.kinematics import segment_poses, to_world
+
+    point = (0.012, -0.003)
+    angles = np.radians([35.0, 50.0, 25.0])
+    for chain in ("tree", "bodies"):
+        model = ef.build_model(ef.with_overrides(fmu_default_params(), {"simulation.chain": chain}))
+        assert model.tree == (chain == "tree")
+        m = model.marker(segment, point)
+        model.mbs.Assemble()
+        model.set_posture(angles)
+        got = model.mbs.GetMarkerOutput(m, OutputVariableType.Position, ConfigurationType.Current)
+        want = to_world(segment_poses(model.params, angles)[segment], point)
+        np.testing.assert_allclose(got[:2], want, rtol=0, atol=1e-14, err_msg=chain)
+
+
+def test_a_marker_on_an_unknown_segment_names_the_segments():
+    model = ef.build_model(fmu_default_params())
+    with pytest.raises(ValueError, match="unknown segment 'hand'; the segments are metacarpal, proximal"):
+        model.marker("hand")
+
+
+def test_items_added_through_marker_give_the_same_run_on_either_chain():
+    """A vertical spring under the fingertip (examples/custom_exudyn.py's pad) on the tree and on the bodies,
+    the fast numerics: within their accuracy (measured 4.6e-4 deg, and 0.11 N of tensions up to about 24 N
+    while the pad pushes back)."""
+    from exudyn.itemInterface import CartesianSpringDamper, MarkerBodyPosition, ObjectGround
+
+    from exufinger.model.kinematics import fingertip_xy
+
+    def pad(model):
+        x, y = fingertip_xy(model.params, np.radians(model.params.initial.angles_deg()))
+        ground = model.mbs.AddObject(ObjectGround(referencePosition=[x, y - 0.01, 0.0]))
+        m_ground = model.mbs.AddMarker(MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
+        m_tip = model.marker("distal", (model.params.segment.distal.length, 0.0))
+        model.mbs.AddObject(
+            CartesianSpringDamper(markerNumbers=[m_ground, m_tip], stiffness=[0, 200.0, 0], offset=[0, 0.01, 0])
+        )
+        model.mbs.Assemble()
+
+    runs = {
+        chain: ef.run_params(ef.scenario_params("fig6-passive", overrides={"simulation.chain": chain}), customize=pad)
+        for chain in ("tree", "bodies")
+    }
+    assert runs["tree"].meta["model"].tree and not runs["bodies"].meta["model"].tree
+    free = ef.simulate("fig6-passive")
+    assert runs["tree"].change_deg()["MCP"] < free.change_deg()["MCP"] - 10.0  # the pad acts
+    _assert_same(runs["tree"], runs["bodies"], 2e-3, 0.3)
+
+
+def test_a_body_marker_on_the_tree_is_refused_with_the_way_out():
+    """A script written for the bodies (MarkerBodyPosition on FingerModel.bodies) meets the tree: Exudyn's
+    error at Assemble, and what to use instead."""
+    from exudyn import ModelError
+    from exudyn.itemInterface import MarkerBodyPosition
+
+    def old_script(model):
+        model.mbs.AddMarker(MarkerBodyPosition(bodyNumber=model.bodies["distal"], localPosition=[0.0, 0.0, 0.0]))
+        model.mbs.Assemble()
+
+    params = ef.scenario_params("fig6-passive", overrides={"simulation.chain": "auto"})
+    with pytest.raises(ModelError, match=r"(?s)cannot be attached.*model\.marker\(segment, point\).*'bodies'"):
+        ef.run_params(params, customize=old_script)
+    result = ef.run_params(ef.with_overrides(params, BODIES), customize=old_script)  # the bodies take it
+    assert result.stop_reason == "stop_angle"

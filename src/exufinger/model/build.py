@@ -24,6 +24,7 @@ from exudyn.itemInterface import (
     CoordinateConstraint,
     LoadCoordinate,
     MarkerBodyRigid,
+    MarkerKinematicTreeRigid,
     MarkerNodeCoordinate,
     NodeGenericData,
     NodeGenericODE2,
@@ -175,7 +176,8 @@ class Drive:
 class FingerModel:
     """An assembled Exudyn finger. ``mbs`` is open for additions before :meth:`Stepper` starts.
 
-    Item numbers: ``nodes``/``bodies`` per phalanx name, ``springs`` (passive-torque connectors) and
+    To attach items of your own to a segment, use :meth:`marker`, which works on either chain. Item
+    numbers: ``nodes``/``bodies`` per phalanx name, ``springs`` (passive-torque connectors) and
     ``joints`` per joint name, ``ropes`` (reeving systems), ``rope_nodes`` (drive coordinates),
     ``rope_constraints`` (length drive) and ``rope_loads`` (force drive: the loads; muscle drives: the muscle
     connectors) per tendon name. With
@@ -206,6 +208,9 @@ class FingerModel:
     """Path length of each tendon at t = 0 [m]."""
     reference_phi: dict[str, float]
     history: History
+    segment_body: dict[str, int] = field(default_factory=dict)
+    """The Exudyn object carrying each segment, by segment name: the metacarpal's ground object, each
+    phalanx's rigid body (with :attr:`tree`: the tree)."""
     tree: bool = False
     """The phalanges are one kinematic tree (see the class docstring), not three rigid bodies."""
     symbolic_passive: SymbolicPassive | None = None
@@ -238,6 +243,27 @@ class FingerModel:
         segment."""
         r = self.reference_phi
         return r["proximal"], r["middle"], r["distal"]
+
+    def marker(self, segment: str, point: Sequence[float] = (0.0, 0.0)) -> int:
+        """Add a rigid marker fixed to ``segment`` (one of exufinger.params.SEGMENTS) at ``point`` [m] of its
+        segment frame: origin at the segment's proximal joint centre (the metacarpal's: the MCP centre), x
+        along the bone toward the distal end, y dorsal (exufinger.model.kinematics). Works on either chain
+        (``simulation.chain``): a MarkerBodyRigid on the phalanx's body, or a MarkerKinematicTreeRigid on the
+        tree's link; a rigid marker also serves connectors that need a position marker. Returns the marker
+        number; call ``mbs.Assemble()`` after adding items."""
+        if segment not in SEGMENTS:
+            raise ValueError(f"unknown segment {segment!r}; the segments are {', '.join(SEGMENTS)}")
+        x, y = float(point[0]), float(point[1])
+        if self.tree and segment != "metacarpal":
+            return self.mbs.AddMarker(
+                MarkerKinematicTreeRigid(
+                    objectNumber=self.segment_body[segment],
+                    linkNumber=SEGMENTS.index(segment) - 1,
+                    localPosition=[x, y, 0.0],
+                )
+            )
+        com = 0.0 if segment == "metacarpal" else self.params.segment.phalanx(segment).com
+        return _rigid_marker(self.mbs, self.segment_body[segment], (x - com, y))
 
     # -- state access ------------------------------------------------------------------------
     def rotation_indices(self) -> tuple[int, int, int]:
@@ -532,6 +558,7 @@ def build_model(params: Params, drive: str | None = None) -> FingerModel:
         springs=springs,
         **ropes.model_fields(),
         reference_phi=chain.reference_phi,
+        segment_body=chain.segment_body,
         tree=chain.tree,
         history=history,
         symbolic_passive=sym_passive,

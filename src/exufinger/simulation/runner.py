@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from typing import Any, Callable, Mapping, Sequence
 
+import exudyn as exu
 import numpy as np
 
 from exufinger.model.build import FingerModel, SimulationError, build_model, build_problems
@@ -308,11 +309,21 @@ def run_params(
     """Simulate ``params`` with the constant-speed shortening of the paper until the stop rule.
 
     ``customize(model)`` may add Exudyn items to ``model.mbs`` before the solver starts (it must
-    call ``model.mbs.Assemble()`` again if it adds any).
+    call ``model.mbs.Assemble()`` again if it adds any); :meth:`FingerModel.marker` attaches them to a
+    segment on either chain (``simulation.chain``).
     """
     model = build_model(as_params(params))
     if customize is not None:
-        customize(model)
+        try:
+            customize(model)
+        except exu.ModelError as e:
+            if model.tree and "KinematicTree" in str(e):
+                raise exu.ModelError(
+                    f"{e}\nThe phalanges of this model are one ObjectKinematicTree (simulation.chain = "
+                    f"{model.params.simulation.chain!r}), which takes no body markers: attach items with "
+                    f"model.marker(segment, point), or set simulation.chain = 'bodies'"
+                ) from e
+            raise
     return run_model(model, scenario)
 
 
