@@ -129,11 +129,15 @@ def test_the_cli_prints_the_refusal_in_one_line(capsys):
     assert code == 2 and "simulation.chain = 'tree' needs moment-arm ropes only" in err and "Traceback" not in err
 
 
-def test_the_fmu_numerics_use_the_tree_and_the_library_defaults_the_bodies():
-    assert FMU_NUMERICS["simulation.chain"] == "auto"
+def test_the_fast_numerics_use_the_tree_wherever_they_can_and_the_reference_ones_the_bodies():
+    assert FMU_NUMERICS["simulation.chain"] == "auto" and ef.NUMERICS["fast"]["simulation.chain"] == "auto"
     assert uses_tree(fmu_default_params()) and uses_tree(fmu_default_params("physiological"))
-    assert not uses_tree(ef.default_params()) and not uses_tree(ef.with_numerics(fmu_default_params(), "reference"))
+    assert uses_tree(ef.default_params()) and uses_tree(ef.default_params("physiological"))
+    assert not uses_tree(ef.with_numerics(fmu_default_params(), "reference"))
+    assert not uses_tree(ef.with_numerics(ef.default_params(), "reference"))
     assert FingerCoSim(fmu_default_params(), "length").model.tree
+    on_tree = {n for n in scenarios.names() if uses_tree(ef.scenario_params(n))}
+    assert set(scenarios.names()) - on_tree == {"fig7-no-proximal-pulleys", "no-pulleys", "no-pulleys-1x"}
 
 
 @pytest.mark.parametrize("drive", ["length", "excitation"])

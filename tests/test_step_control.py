@@ -121,15 +121,16 @@ def test_jacobian_reuse_saves_jacobians_and_keeps_the_results():
 
 def test_a_kept_jacobian_may_need_as_many_iterations_as_a_new_one(monkeypatch):
     """Adaptive steps keep the Newton Jacobian across chunks while a chunk needs no more than one iteration per
-    step above the last chunk that began with a new one: in the held stimulation of fdp-stimulation a new
-    Jacobian converges no faster, and renewing it at every chunk (the absolute rule alone) costs a Jacobian
-    per 1 ms for the same trajectory."""
+    step above the last chunk that began with a new one: in the held stimulation of fdp-stimulation on the
+    rigid bodies a new Jacobian converges no faster, and renewing it at every chunk (the absolute rule alone)
+    costs a Jacobian per 1 ms for the same trajectory. (On the kinematic tree, the default chain here, the
+    steps need fewer iterations and both rules keep it: measured 10 Jacobians either way.)"""
     from exufinger.simulation import stepper as stepper_module
 
     runs = {}
     for rule, stale in (("absolute", -math.inf), ("relative", stepper_module.JACOBIAN_STALE_ITERATIONS)):
         monkeypatch.setattr(stepper_module, "JACOBIAN_STALE_ITERATIONS", stale)
-        model = ef.build_model(ef.scenario_params("fdp-stimulation"))
+        model = ef.build_model(ef.scenario_params("fdp-stimulation", overrides={"simulation.chain": "bodies"}))
         stepper = ef.Stepper(model)
         angles = []
         for k in range(1, 2501):  # to 2.5 s, into the held stimulation

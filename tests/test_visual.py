@@ -195,10 +195,12 @@ def test_render_rejects_time_outside_run_and_other_formats(fig5, tmp_path):
 
 
 def test_model_has_exudyn_graphics_for_bones():
+    """On the rigid bodies (Exudyn returns no graphics data of a kinematic tree: the tree's are checked as a
+    picture, tests/test_chain.py::test_the_renderer_draws_the_tree_as_it_draws_the_bodies)."""
     from exufinger.model.colours import BONE_RGBA as BONE_COLOR
     from exufinger.model.colours import JOINT_RGBA as JOINT_COLOR
 
-    model = ef.build_model(ef.default_params())
+    model = ef.build_model(ef.with_overrides(ef.default_params(), {"simulation.chain": "bodies"}))
 
     def colours(item):
         gfx = model.mbs.GetObject(item, addGraphicsData=True)["VgraphicsData"]

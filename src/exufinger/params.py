@@ -996,7 +996,7 @@ NUMERICS: dict[str, dict[str, Any]] = {
         "simulation.step_control": "adaptive",
         "simulation.newton_tolerance": 1e-6,
         "simulation.rope_model": "auto",
-        "simulation.chain": "bodies",
+        "simulation.chain": "auto",
     },
     "reference": {
         "simulation.user_functions": "python",
@@ -1008,9 +1008,9 @@ NUMERICS: dict[str, dict[str, Any]] = {
 }
 """The two sets of numerics (the same model, docs/MODEL.md "Numerics"): ``fast``, the packaged default
 (exudyn.symbolic user functions, adaptive steps, Newton tolerance 1e-6, moment-arm ropes wherever the
-routing allows them, rigid bodies), and ``reference`` (Python user functions, fixed steps of
-``simulation.step``, Exudyn's default Newton tolerance, the reeving system, rigid bodies), against which
-the fast ones are verified (tests/test_numerics.py: every reproduction row within 0.01 deg and 1 ms)."""
+routing allows them, the kinematic tree wherever every rope is one), and ``reference`` (Python user
+functions, fixed steps of ``simulation.step``, Exudyn's default Newton tolerance, the reeving system, rigid
+bodies), against which the fast ones are verified (tests/test_numerics.py: every reproduction row within 0.01 deg and 1 ms)."""
 
 
 def with_numerics(params: Params, numerics: str) -> Params:
