@@ -1010,7 +1010,8 @@ NUMERICS: dict[str, dict[str, Any]] = {
 (exudyn.symbolic user functions, adaptive steps, Newton tolerance 1e-6, moment-arm ropes wherever the
 routing allows them, the kinematic tree wherever every rope is one), and ``reference`` (Python user
 functions, fixed steps of ``simulation.step``, Exudyn's default Newton tolerance, the reeving system, rigid
-bodies), against which the fast ones are verified (tests/test_numerics.py: every reproduction row within 0.01 deg and 1 ms)."""
+bodies), against which the fast ones are verified (tests/test_numerics.py: every reproduction row within
+0.01 deg and 1 ms)."""
 
 
 def with_numerics(params: Params, numerics: str) -> Params:

@@ -121,7 +121,11 @@ def run_point(task: Mapping[str, Any]) -> dict[str, Any]:
     point = data["design"][index]
     row: dict[str, Any] = {"index": index, **point}
     try:
-        params = scenario_params(data["scenario"], data["base"], {**data["overrides"], **point})
+        checked = data.get("checked")  # the serial sweep's points as _check_design resolved them
+        if checked is not None:
+            params = checked[index]
+        else:
+            params = scenario_params(data["scenario"], data["base"], {**data["overrides"], **point})
         result = run_params(params, data["scenario"])
         row.update(_metrics(result))
         release(result.meta["model"].mbs)
@@ -284,11 +288,13 @@ def sweep(
         raise ParameterError([f"sweep: workers must be at least 1, got {workers}"])
     base = params if params is not None else default_params(scenarios.get(scenario).preset)
     overrides = dict(overrides or {})
-    _check_design(design, scenario, base, overrides)
+    checked = _check_design(design, scenario, base, overrides)
     keys = list(dict.fromkeys(k for p in design for k in p))
-    data = {"scenario": scenario, "base": base, "overrides": overrides, "design": design}
+    data: dict[str, Any] = {"scenario": scenario, "base": base, "overrides": overrides, "design": design}
     workers = min(workers, len(design))  # no more processes than runs
     backend = "mpi" if mpi else ("multiprocessing" if workers > 1 else "serial")
+    if backend == "serial":  # (a pool would pickle every point's parameters into every task: workers resolve them)
+        data["checked"] = checked
     t0 = time.perf_counter()
     # ParameterVariation prints its serial progress to stdout: to stderr, so that stdout stays the caller's
     with contextlib.redirect_stdout(sys.stderr):
@@ -317,11 +323,12 @@ def sweep(
     )
 
 
-def _check_design(design: list[dict[str, Any]], scenario: str, base: Params, overrides: dict[str, Any]) -> None:
-    """Raise ParameterError naming the first point the model would refuse, before any run (a worker
-    reports only simulation faults)."""
+def _check_design(design: list[dict[str, Any]], scenario: str, base: Params, overrides: dict[str, Any]) -> list[Params]:
+    """The resolved parameters of every point; raises ParameterError naming the first point the model would
+    refuse, before any run (a worker reports only simulation faults)."""
     from exufinger.simulation.runner import scenario_params, start_problems
 
+    out = []
     for i, point in enumerate(design):
         try:
             point_params = scenario_params(scenario, base, {**overrides, **point})
@@ -330,6 +337,8 @@ def _check_design(design: list[dict[str, Any]], scenario: str, base: Params, ove
             problems = exc.problems
         if problems:
             raise ParameterError([f"sweep point {i} {point}: {p}" for p in problems])
+        out.append(point_params)
+    return out
 
 
 # ----------------------------------------------------------------------------------------------
