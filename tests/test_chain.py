@@ -290,10 +290,13 @@ def test_a_marker_sits_at_its_segment_point_on_either_chain(segment):
         np.testing.assert_allclose(got[:2], want, rtol=0, atol=1e-14, err_msg=chain)
 
 
-def test_a_marker_on_an_unknown_segment_names_the_segments():
+def test_a_marker_on_an_unknown_segment_or_at_no_point_is_refused_with_what_is_expected():
     model = ef.build_model(fmu_default_params())
     with pytest.raises(ValueError, match="unknown segment 'hand'; the segments are metacarpal, proximal"):
         model.marker("hand")
+    for point in [(math.nan, 0.0), (0.01,), (0.0, 0.0, 0.0), "tip", None, (0.01, math.inf)]:
+        with pytest.raises(ValueError, match=r"expected two finite numbers \(x, y\) \[m\] in the distal frame"):
+            model.marker("distal", point)
 
 
 def test_items_added_through_marker_give_the_same_run_on_either_chain():

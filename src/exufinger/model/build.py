@@ -253,7 +253,12 @@ class FingerModel:
         number; call ``mbs.Assemble()`` after adding items."""
         if segment not in SEGMENTS:
             raise ValueError(f"unknown segment {segment!r}; the segments are {', '.join(SEGMENTS)}")
-        x, y = float(point[0]), float(point[1])
+        try:
+            x, y = (float(c) for c in point)
+        except (TypeError, ValueError):
+            x = y = math.nan
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"point = {point!r}: expected two finite numbers (x, y) [m] in the {segment} frame")
         if self.tree and segment != "metacarpal":
             return self.mbs.AddMarker(
                 MarkerKinematicTreeRigid(
