@@ -459,6 +459,13 @@ def fork_sleeper(seconds=30):
     return pid
 
 print(fork_sleeper(), flush=True)  # dies with this process, which never waits for it
+child = os.fork()  # a child's own fork is left alone (exit status 5 passed up)
+if child == 0:
+    grandchild = os.fork()
+    if grandchild == 0:
+        os._exit(5)
+    os._exit(os.waitpid(grandchild, 0)[1] >> 8)
+print(os.waitpid(child, 0)[1] >> 8, flush=True)
 try:
     os.kill(os.getpid(), signal.SIGTERM)
     time.sleep(5)
@@ -484,8 +491,8 @@ def test_a_process_forked_by_the_command_dies_with_it_or_at_once_after_an_interr
         [sys.executable, "-c", FORKS], cwd=tmp_path, capture_output=True, text=True, timeout=30, start_new_session=True
     )
     assert proc.returncode == 0, proc.stderr
-    sleeper, after, quiet = (int(x) for x in proc.stdout.split())
-    assert (after, quiet) == (1, 7)
+    sleeper, grandchild, after, quiet = (int(x) for x in proc.stdout.split())
+    assert (grandchild, after, quiet) == (5, 1, 7)
     deadline = time.time() + 10
     while time.time() < deadline and alive(sleeper):
         time.sleep(0.05)

@@ -173,14 +173,17 @@ def uninstall() -> None:
 
 _installed = False
 _fork_hooks = False
+_forked_by: int | None = None
+"""The process that forked last (the child sees its parent's pid here)."""
 _prctl: Any = None
 """libc's prctl, looked up in the parent before a fork (the child must not load anything: a fork from one
 of several threads can inherit a lock another thread held)."""
 
 
 def _before_fork() -> None:
-    global _prctl
-    if _installed and _prctl is None and sys.platform.startswith("linux") and os.getpid() == _main_pid:
+    global _prctl, _forked_by
+    _forked_by = os.getpid()
+    if _installed and _prctl is None and sys.platform.startswith("linux") and _forked_by == _main_pid:
         import ctypes
 
         with contextlib.suppress(AttributeError, OSError):
@@ -192,13 +195,13 @@ def _after_fork_in_child() -> None:
     other code: die with the parent, and end at once if the command was already interrupted. A pool
     replaces the workers a signal to the process group killed; such a fork can hang in an inherited lock
     before :func:`worker_init` runs, and would outlive the command holding its caller's pipes."""
-    if not _installed or os.getppid() != _main_pid:
+    if not _installed or _forked_by != _main_pid:  # the handlers were removed, or a fork of a fork
         return
     if _first is not None or _pending is not None:
         os._exit(1)
     if _prctl is not None:
         _prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-    if os.getppid() != _main_pid:  # the command died before the request
+    if os.getppid() != _main_pid:  # the command died before the request took effect
         os._exit(1)
 
 
