@@ -37,7 +37,9 @@ def agreement(name: str) -> dict:
 
 def main() -> int:
     rows = {}
-    for name in scenarios.names():
+    # the reproduction scenarios: the reference models the paper's length drive of FDS and FDP only (not the
+    # muscles of the stimulation scenarios nor the extensor of flex-extend), and tests/test_reference.py checks these
+    for name in scenarios.names("reproduction"):
         rows[name] = agreement(name)
         print(name, rows[name]["max_difference_deg"], file=sys.stderr)
     record = {"exufinger": ef.__version__, "scenarios": rows}
