@@ -209,30 +209,23 @@ def finish(proc):
     return proc.returncode, out, err
 
 
-def group_members(pgid: int) -> list[int]:
-    """Living processes of process group ``pgid`` (Linux /proc)."""
-    out = []
+def _processes():
+    """(pid, the fields of /proc/PID/stat after the command name) of every process (Linux)."""
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
+            yield int(stat.parent.name), stat.read_text().rsplit(")", 1)[1].split()
         except OSError:
             continue
-        if int(fields[2]) == pgid and fields[0] != "Z":
-            out.append(int(stat.parent.name))
-    return out
+
+
+def group_members(pgid: int) -> list[int]:
+    """Living processes of process group ``pgid``."""
+    return [pid for pid, fields in _processes() if int(fields[2]) == pgid and fields[0] != "Z"]
 
 
 def children(pid: int) -> list[int]:
-    """Processes whose parent is ``pid`` (Linux /proc)."""
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid:
-            out.append(int(stat.parent.name))
-    return out
+    """Processes whose parent is ``pid``."""
+    return [child for child, fields in _processes() if int(fields[1]) == pid]
 
 
 def cpu_seconds(pid: int) -> float:
