@@ -15,27 +15,29 @@ import exufinger as ef
 from exufinger.model.kinematics import fingertip
 
 
+def add_pad(model: ef.FingerModel, stiffness: float = 200.0) -> None:
+    """Add the pad to a built ``model``: a vertical spring [N/m] from 10 mm below the relaxed fingertip to the
+    fingertip (a marker that works on either ``simulation.chain``), then assemble again."""
+    mbs, params = model.mbs, model.params
+    tip0 = fingertip(params, np.radians(params.initial.angles_deg()))
+    ground = mbs.AddObject(ObjectGround(referencePosition=[tip0[0], tip0[1] - 0.01, 0.0]))
+    m_ground = mbs.AddMarker(MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
+    m_tip = model.marker("distal", (params.segment.distal.length, 0.0))
+    mbs.AddObject(
+        CartesianSpringDamper(
+            markerNumbers=[m_ground, m_tip],
+            stiffness=[0.0, stiffness, 0.0],
+            damping=[0.0, 0.5, 0.0],
+            offset=[0.0, 0.01, 0.0],
+        )
+    )
+    mbs.Assemble()
+
+
 def run(stiffness: float = 200.0, show: bool = False) -> ef.Result:
     """Fig. 6 shortening against a vertical spring [N/m] attached below the fingertip; returns the Result."""
     params = ef.scenario_params("fig6-passive")
-
-    def add_pad(model: ef.FingerModel) -> None:
-        mbs = model.mbs
-        tip0 = fingertip(params, np.radians(params.initial.angles_deg()))
-        ground = mbs.AddObject(ObjectGround(referencePosition=[tip0[0], tip0[1] - 0.01, 0.0]))
-        m_ground = mbs.AddMarker(MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
-        m_tip = model.marker("distal", (params.segment.distal.length, 0.0))  # the tip, on either chain
-        mbs.AddObject(
-            CartesianSpringDamper(
-                markerNumbers=[m_ground, m_tip],
-                stiffness=[0.0, stiffness, 0.0],
-                damping=[0.0, 0.5, 0.0],
-                offset=[0.0, 0.01, 0.0],
-            )
-        )
-        mbs.Assemble()
-
-    result = ef.run_params(params, "fig6-with-pad", customize=add_pad)
+    result = ef.run_params(params, "fig6-with-pad", customize=lambda model: add_pad(model, stiffness))
     if show:
         import matplotlib.pyplot as plt
 

@@ -300,23 +300,18 @@ def test_a_marker_on_an_unknown_segment_or_at_no_point_is_refused_with_what_is_e
 
 
 def test_items_added_through_marker_give_the_same_run_on_either_chain():
-    """A vertical spring under the fingertip (examples/custom_exudyn.py's pad) on the tree and on the bodies,
-    the fast numerics: within their accuracy (measured 4.6e-4 deg, and 0.11 N of tensions up to about 24 N
-    while the pad pushes back)."""
-    from exudyn.itemInterface import CartesianSpringDamper, MarkerBodyPosition, ObjectGround
+    """examples/custom_exudyn.py's pad (a vertical spring under the fingertip) on the tree and on the bodies, the
+    fast numerics: within their accuracy (measured 4.6e-4 deg, and 2.7e-3 N of tensions up to about 24 N while
+    the pad pushes back)."""
+    import functools
+    import importlib.util
+    from pathlib import Path
 
-    from exufinger.model.kinematics import fingertip_xy
-
-    def pad(model):
-        x, y = fingertip_xy(model.params, np.radians(model.params.initial.angles_deg()))
-        ground = model.mbs.AddObject(ObjectGround(referencePosition=[x, y - 0.01, 0.0]))
-        m_ground = model.mbs.AddMarker(MarkerBodyPosition(bodyNumber=ground, localPosition=[0.0, 0.0, 0.0]))
-        m_tip = model.marker("distal", (model.params.segment.distal.length, 0.0))
-        model.mbs.AddObject(
-            CartesianSpringDamper(markerNumbers=[m_ground, m_tip], stiffness=[0, 200.0, 0], offset=[0, 0.01, 0])
-        )
-        model.mbs.Assemble()
-
+    path = Path(__file__).resolve().parents[1] / "examples" / "custom_exudyn.py"
+    spec = importlib.util.spec_from_file_location("custom_exudyn", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    pad = functools.partial(example.add_pad, stiffness=200.0)
     runs = {
         chain: ef.run_params(ef.scenario_params("fig6-passive", overrides={"simulation.chain": chain}), customize=pad)
         for chain in ("tree", "bodies")
@@ -324,7 +319,7 @@ def test_items_added_through_marker_give_the_same_run_on_either_chain():
     assert runs["tree"].meta["model"].tree and not runs["bodies"].meta["model"].tree
     free = ef.simulate("fig6-passive")
     assert runs["tree"].change_deg()["MCP"] < free.change_deg()["MCP"] - 10.0  # the pad acts
-    _assert_same(runs["tree"], runs["bodies"], 2e-3, 0.3)
+    _assert_same(runs["tree"], runs["bodies"], 2e-3, 0.05)
 
 
 def test_a_body_marker_on_the_tree_is_refused_with_the_way_out():

@@ -259,16 +259,7 @@ class FingerModel:
             x = y = math.nan
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ValueError(f"point = {point!r}: expected two finite numbers (x, y) [m] in the {segment} frame")
-        if self.tree and segment != "metacarpal":
-            return self.mbs.AddMarker(
-                MarkerKinematicTreeRigid(
-                    objectNumber=self.segment_body[segment],
-                    linkNumber=SEGMENTS.index(segment) - 1,
-                    localPosition=[x, y, 0.0],
-                )
-            )
-        com = 0.0 if segment == "metacarpal" else self.params.segment.phalanx(segment).com
-        return _rigid_marker(self.mbs, self.segment_body[segment], (x - com, y))
+        return _segment_marker(self.mbs, self.params, self.segment_body, self.tree, segment, (x, y))
 
     # -- state access ------------------------------------------------------------------------
     def rotation_indices(self) -> tuple[int, int, int]:
@@ -434,6 +425,21 @@ def _rigid_marker(mbs, body: int, local) -> int:
     return mbs.AddMarker(MarkerBodyRigid(bodyNumber=body, localPosition=[local[0], local[1], 0.0]))
 
 
+def _segment_marker(mbs, params: Params, segment_body: dict[str, int], tree: bool, segment: str, p) -> int:
+    """A rigid marker at the segment-frame point ``p`` [m] of ``segment``: on the tree's link (whose frame is the
+    segment frame), on the phalanx's body (referenced at its centre of mass) or on the metacarpal's ground."""
+    if segment == "metacarpal":
+        return _rigid_marker(mbs, segment_body[segment], (p[0], p[1]))
+    if tree:
+        link = SEGMENTS.index(segment) - 1
+        return mbs.AddMarker(
+            MarkerKinematicTreeRigid(
+                objectNumber=segment_body[segment], linkNumber=link, localPosition=[p[0], p[1], 0.0]
+            )
+        )
+    return _rigid_marker(mbs, segment_body[segment], (p[0] - params.segment.phalanx(segment).com, p[1]))
+
+
 def build_problems(params: Params) -> list[str]:
     """Everything that keeps :func:`build_model` from building ``params``, one line each (empty: none):
     invalid values, path geometry, a rope model the routing cannot use."""
@@ -495,15 +501,9 @@ class _Chain:
     reference_phi: dict[str, float]
     tree: bool = False
 
-    def local(self, segment: str, p) -> tuple[float, float]:
-        """Segment-frame point -> body-local point (bodies are referenced at their centre of mass)."""
-        if segment == "metacarpal":
-            return (p[0], p[1])
-        return (p[0] - self.params.segment.phalanx(segment).com, p[1])
-
     def marker(self, mbs, segment: str, p) -> int:
-        """A rigid-body marker at the segment-frame point ``p`` [m]."""
-        return _rigid_marker(mbs, self.segment_body[segment], self.local(segment, p))
+        """A rigid marker at the segment-frame point ``p`` [m] (see :func:`_segment_marker`)."""
+        return _segment_marker(mbs, self.params, self.segment_body, self.tree, segment, p)
 
 
 def build_model(params: Params, drive: str | None = None) -> FingerModel:
